@@ -1,0 +1,1 @@
+"""bindbot delivery: command line, HTTP, WebSocket, viser."""

@@ -1,0 +1,82 @@
+"""The two sensory cues as inputs s(x, t) to the heading field.
+
+Both are Gaussians over heading direction with an amplitude and a width; the width is the cue's
+imprecision (the paper tunes widths and amplitudes after van Beers et al.).
+
+* visual: a bump at the target's direction, as seen by the camera;
+* proprioceptive: a bump at the robot's own heading (wheel odometry), minus a dip at each
+  direction where an infrared sensor sees an obstacle close by, so the proprioceptive cue carries
+  the obstacle-free directions. The dip deepens as the obstacle gets nearer.
+
+What travels through each cue's delay line is the raw sample (``VisualSample``,
+``ProprioSample``); the input profiles are built from whatever sample comes out.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from engine.heading_space import HeadingSpace
+
+
+@dataclass(frozen=True)
+class CueParams:
+    amplitude: float
+    width_deg: float
+
+    def __post_init__(self) -> None:
+        if not self.width_deg > 0:
+            raise ValueError(f"width_deg: must be > 0, got {self.width_deg}")
+        if not np.isfinite(self.amplitude):
+            raise ValueError(f"amplitude: must be finite, got {self.amplitude}")
+
+
+@dataclass(frozen=True)
+class VisualSample:
+    """Direction of the target in the start frame (degrees), as the camera reports it."""
+
+    target_deg: float
+
+
+@dataclass(frozen=True)
+class ProprioSample:
+    """Own heading from odometry (degrees, start frame) and the obstacle distances (m) seen by
+    the infrared sensors, with each sensor's direction in the start frame (degrees)."""
+
+    heading_deg: float
+    obstacle_deg: np.ndarray
+    obstacle_m: np.ndarray
+
+
+@dataclass(frozen=True)
+class CueModel:
+    """How samples become field input."""
+
+    visual: CueParams = CueParams(amplitude=6.0, width_deg=10.0)
+    proprio: CueParams = CueParams(amplitude=4.5, width_deg=15.0)
+    # the dip at a blocked direction: full amplitude at contact, none at the sensor's range
+    obstacle: CueParams = CueParams(amplitude=8.0, width_deg=20.0)
+    obstacle_range_m: float = 0.10
+
+    def visual_input(self, space: HeadingSpace, sample: VisualSample | None) -> np.ndarray:
+        if sample is None:
+            return np.zeros(space.size)
+        return space.gaussian(sample.target_deg, self.visual.width_deg, self.visual.amplitude)
+
+    def proprio_input(self, space: HeadingSpace, sample: ProprioSample | None) -> np.ndarray:
+        if sample is None:
+            return np.zeros(space.size)
+        profile = space.gaussian(sample.heading_deg, self.proprio.width_deg, self.proprio.amplitude)
+        nearness = obstacle_nearness(sample.obstacle_m, self.obstacle_range_m)
+        seen = nearness > 0
+        if seen.any():
+            dips = space.gaussian(sample.obstacle_deg[seen], self.obstacle.width_deg, self.obstacle.amplitude * nearness[seen])
+            profile -= dips.sum(axis=0)
+        return profile
+
+
+def obstacle_nearness(distance_m: np.ndarray, range_m: float) -> np.ndarray:
+    """1 at contact, falling linearly to 0 at ``range_m`` and beyond."""
+    return np.clip(1.0 - np.asarray(distance_m) / range_m, 0.0, 1.0)

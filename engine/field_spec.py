@@ -1,0 +1,214 @@
+"""Field specs as JSON: validate them and run them, batched.
+
+A spec (positions and widths in cells, COSIVINA numbering 1..size):
+
+    {"size": 100, "tau": 25, "h": -8, "dt": 25, "circular": true,
+     "output": {"type": "sigmoid", "beta": 100},
+     "kernel": {"type": "gauss", "sigma": 3, "amplitude": 8, "global": 0.0},
+     "stimuli": [{"position": 50, "sigma": 5, "amplitude": 12}],
+     "phases": [{"steps": 500}, {"steps": 500, "stimuli": false}]}
+
+Running it gives ``{"profiles": [u after phase 1, u after phase 2, ...]}``. Specs that share size,
+output function, phases and noise-free dynamics run together as one batch of fields.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
+from pydantic import Field as PydanticField
+
+from engine.field import Field
+from engine.kernels import GaussKernel, MexicanHatKernel, interaction_matrix
+from engine.output import OutputFunction
+
+MAX_SIZE = 10_000
+MAX_STEPS = 10_000_000
+
+Finite = Annotated[float, PydanticField(allow_inf_nan=False)]
+Positive = Annotated[float, PydanticField(gt=0, allow_inf_nan=False)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class HeavisideSpec(_Strict):
+    type: Literal["heaviside"]
+
+
+class SigmoidSpec(_Strict):
+    type: Literal["sigmoid", "abs_sigmoid"]
+    beta: Positive = 100.0
+
+
+class GaussKernelSpec(_Strict):
+    type: Literal["gauss"]
+    sigma: Positive
+    amplitude: Finite
+    global_: Finite = PydanticField(0.0, alias="global")
+
+
+class MexicanHatKernelSpec(_Strict):
+    type: Literal["mexican_hat"]
+    sigma_exc: Positive
+    amplitude_exc: Finite
+    sigma_inh: Positive
+    amplitude_inh: Finite
+    global_: Finite = PydanticField(0.0, alias="global")
+
+
+class GlobalKernelSpec(_Strict):
+    """Global inhibition (or excitation) only, no local interaction."""
+
+    type: Literal["global"]
+    global_: Finite = PydanticField(alias="global")
+
+
+class StimulusSpec(_Strict):
+    position: Finite
+    sigma: Positive
+    amplitude: Finite
+
+
+class PhaseSpec(_Strict):
+    steps: Annotated[int, PydanticField(ge=0, le=MAX_STEPS, strict=True)]
+    stimuli: bool = True
+
+
+class FieldSpec(_Strict):
+    size: Annotated[int, PydanticField(ge=1, le=MAX_SIZE, strict=True)]
+    tau: Positive
+    h: Finite
+    dt: Positive
+    circular: bool = False
+    output: Annotated[HeavisideSpec | SigmoidSpec, PydanticField(discriminator="type")] = HeavisideSpec(
+        type="heaviside"
+    )
+    kernel: Annotated[
+        GaussKernelSpec | MexicanHatKernelSpec | GlobalKernelSpec, PydanticField(discriminator="type")
+    ] | None = None
+    stimuli: list[StimulusSpec] = []
+    phases: Annotated[list[PhaseSpec], PydanticField(min_length=1)]
+    noise: Annotated[float, PydanticField(ge=0, allow_inf_nan=False)] = 0.0
+    seed: int | None = None
+
+    @model_validator(mode="after")
+    def _check_ranges(self) -> FieldSpec:
+        # Euler with dt > tau overshoots the fixed point and oscillates; refuse it.
+        if self.dt > self.tau:
+            raise ValueError(f"dt: must be <= tau ({self.tau}), got {self.dt}")
+        for i, stimulus in enumerate(self.stimuli):
+            if not 1 <= stimulus.position <= self.size:
+                raise ValueError(
+                    f"stimuli.{i}.position: must lie in 1..size ({self.size}), got {stimulus.position}"
+                )
+        return self
+
+
+class SpecError(ValueError):
+    """A spec that cannot be run; the message names the offending field."""
+
+
+def parse_specs(data: Any) -> tuple[list[FieldSpec], bool]:
+    """Validate one spec or a list of specs; returns (specs, was_a_list)."""
+    if isinstance(data, list):
+        if not data:
+            raise SpecError("spec: the list of specs is empty")
+        return [_parse_one(item, f"[{i}]") for i, item in enumerate(data)], True
+    return [_parse_one(data, "")], False
+
+
+def _parse_one(data: Any, prefix: str) -> FieldSpec:
+    try:
+        return FieldSpec.model_validate(data)
+    except ValidationError as error:
+        raise SpecError(_describe(error, prefix)) from None
+
+
+def _describe(error: ValidationError, prefix: str) -> str:
+    """First validation problem as ``path: message`` on one line."""
+    first = error.errors(include_url=False)[0]
+    location = ".".join(str(part) for part in first["loc"] if not _is_union_tag(part))
+    path = f"spec{prefix}" + (f".{location}" if location else "")
+    message = first["msg"]
+    if message.startswith("Value error, "):
+        # cross-field checks name their own field: "dt: must be <= tau (25.0), got 30.0"
+        return f"{path}.{message[len('Value error, '):]}"
+    if first["type"] not in ("missing", "extra_forbidden") and not isinstance(first.get("input"), (dict, list)):
+        message += f" (got {first['input']!r})"
+    return f"{path}: {message}"
+
+
+def _is_union_tag(part: Any) -> bool:
+    return part in ("heaviside", "sigmoid", "abs_sigmoid", "gauss", "mexican_hat", "global")
+
+
+def stimulus_profile(spec: FieldSpec) -> np.ndarray:
+    """Sum of the spec's Gaussian stimuli on cells 1..size (amplitude is the peak)."""
+    cells = np.arange(1, spec.size + 1, dtype=float)
+    total = np.zeros(spec.size)
+    for stimulus in spec.stimuli:
+        distance = np.abs(cells - stimulus.position)
+        if spec.circular:
+            distance = np.minimum(distance, spec.size - distance)
+        total += stimulus.amplitude * np.exp(-0.5 * (distance / stimulus.sigma) ** 2)
+    return total
+
+
+def spec_weights(spec: FieldSpec) -> np.ndarray:
+    kernel = spec.kernel
+    local = None
+    if isinstance(kernel, GaussKernelSpec):
+        local = GaussKernel(kernel.sigma, kernel.amplitude)
+    elif isinstance(kernel, MexicanHatKernelSpec):
+        local = MexicanHatKernel(kernel.sigma_exc, kernel.amplitude_exc, kernel.sigma_inh, kernel.amplitude_inh)
+    global_strength = kernel.global_ if kernel is not None else 0.0
+    return interaction_matrix(local, spec.size, circular=spec.circular, global_strength=global_strength)
+
+
+def spec_output(spec: FieldSpec) -> OutputFunction:
+    if isinstance(spec.output, SigmoidSpec):
+        return OutputFunction(spec.output.type, spec.output.beta)
+    return OutputFunction("heaviside")
+
+
+def run_specs(specs: list[FieldSpec]) -> list[dict[str, list[list[float]]]]:
+    """Run every spec; compatible specs are stepped together as one batch. Order is kept."""
+    groups: dict[tuple, list[int]] = defaultdict(list)
+    for index, spec in enumerate(specs):
+        if spec.noise > 0:
+            key: tuple = ("noisy", index)  # each noisy spec keeps its own random stream
+        else:
+            key = (spec.size, spec.circular, spec_output(spec), tuple((p.steps, p.stimuli) for p in spec.phases))
+        groups[key].append(index)
+    results: list[dict[str, list[list[float]]]] = [{}] * len(specs)
+    for members in groups.values():
+        batch = [specs[i] for i in members]
+        for i, profiles in zip(members, _run_batch(batch)):
+            results[i] = {"profiles": profiles}
+    return results
+
+
+def _run_batch(batch: list[FieldSpec]) -> list[list[list[float]]]:
+    first = batch[0]
+    field = Field(
+        np.stack([spec_weights(spec) for spec in batch]),
+        h=np.array([spec.h for spec in batch]),
+        tau=np.array([spec.tau for spec in batch]),
+        dt=np.array([spec.dt for spec in batch]),
+        output=spec_output(first),
+        noise=first.noise,
+        rng=np.random.default_rng(first.seed),
+        circulant=first.circular,
+    )
+    stimuli = np.stack([stimulus_profile(spec) for spec in batch])
+    profiles: list[list[np.ndarray]] = [[] for _ in batch]
+    for phase in first.phases:
+        field.run(phase.steps, stimuli if phase.stimuli else None)
+        for row, u in zip(profiles, field.u):
+            row.append(u.copy())
+    return [[u.tolist() for u in row] for row in profiles]

@@ -1,0 +1,79 @@
+"""The feature space of the robot's field: heading directions in degrees.
+
+The paper's field has 36 neurons covering 0-180 degrees in 5-degree steps (neuron j sits at
+j * 5 degrees); 0 degrees is the +x axis of the robot's starting frame, angles counter-clockwise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+
+def wrap_deg(angle: float | np.ndarray) -> float | np.ndarray:
+    """Angle in degrees wrapped to [-180, 180)."""
+    return (angle + 180.0) % 360.0 - 180.0
+
+
+@dataclass(frozen=True)
+class HeadingSpace:
+    size: int = 36
+    start_deg: float = 0.0
+    step_deg: float = 5.0
+
+    def __post_init__(self) -> None:
+        if self.size < 2:
+            raise ValueError(f"size: must be >= 2, got {self.size}")
+        if not self.step_deg > 0:
+            raise ValueError(f"step_deg: must be > 0, got {self.step_deg}")
+
+    @cached_property
+    def angles_deg(self) -> np.ndarray:
+        return self.start_deg + self.step_deg * np.arange(self.size)
+
+    @property
+    def end_deg(self) -> float:
+        return self.start_deg + self.step_deg * (self.size - 1)
+
+    def cells(self, width_deg: float) -> float:
+        """A width in degrees expressed in cells (kernel sigmas are in cells)."""
+        return width_deg / self.step_deg
+
+    def gaussian(self, center_deg: float | np.ndarray, width_deg: float | np.ndarray, amplitude: float | np.ndarray) -> np.ndarray:
+        """``amplitude * exp(-d^2 / (2 width^2))`` over the cells; batched over leading axes.
+
+        ``d`` is the angular distance wrapped to [-180, 180), so a heading of 350 degrees sits
+        10 degrees below the field's 0-degree edge and only its tail shows.
+        """
+        center = np.asarray(center_deg, dtype=float)[..., None]
+        distance = (self.angles_deg - center + 180.0) % 360.0 - 180.0
+        return np.asarray(amplitude, dtype=float)[..., None] * np.exp(
+            -0.5 * (distance / np.asarray(width_deg, dtype=float)[..., None]) ** 2
+        )
+
+    def index_of(self, angle_deg: float) -> int:
+        """The cell nearest to a heading (clamped to the field's range)."""
+        index = round((wrap_deg(angle_deg - self.start_deg) % 360.0) / self.step_deg)
+        if index > self.size - 1:
+            # headings beyond the range go to the nearer edge
+            beyond_end = index - (self.size - 1)
+            before_start = round(360.0 / self.step_deg) - index
+            index = self.size - 1 if beyond_end <= before_start else 0
+        return int(index)
+
+    def peak_heading(self, u: np.ndarray) -> float | None:
+        """Heading read out of one field state: centroid of the supra-threshold bump that holds
+        the highest activation, weighted by activation; None if no cell is above 0."""
+        best = int(np.argmax(u))
+        if u[best] <= 0:
+            return None
+        lo = best
+        while lo > 0 and u[lo - 1] > 0:
+            lo -= 1
+        hi = best
+        while hi < self.size - 1 and u[hi + 1] > 0:
+            hi += 1
+        weights = u[lo : hi + 1]
+        return float(np.dot(weights, self.angles_deg[lo : hi + 1]) / weights.sum())

@@ -1,0 +1,1 @@
+"""bindbot game: levels, profiles, sessions, scoring, records."""
