@@ -42,12 +42,13 @@ class VisualSample:
 
 @dataclass(frozen=True)
 class ProprioSample:
-    """Own heading from odometry (degrees, start frame) and the obstacle distances (m) seen by
-    the infrared sensors, with each sensor's direction in the start frame (degrees)."""
+    """Own heading from odometry (degrees) and, per infrared sensor, its direction (degrees) and
+    the distance (m) of the obstacle it detects (inf for none). Plain tuples: a handful of
+    numbers handled one by one every step."""
 
     heading_deg: float
-    obstacle_deg: np.ndarray
-    obstacle_m: np.ndarray
+    obstacle_deg: tuple[float, ...]
+    obstacle_m: tuple[float, ...]
 
 
 @dataclass(frozen=True)
@@ -56,9 +57,9 @@ class CueModel:
 
     visual: CueParams = CueParams(amplitude=6.0, width_deg=10.0)
     proprio: CueParams = CueParams(amplitude=4.5, width_deg=15.0)
-    # the dip at a blocked direction: full amplitude at contact, none at the sensor's range
+    # the dip at a blocked direction: full amplitude at contact, none from obstacle_range_m on
     obstacle: CueParams = CueParams(amplitude=8.0, width_deg=20.0)
-    obstacle_range_m: float = 0.10
+    obstacle_range_m: float = 0.08
 
     def visual_input(self, space: HeadingSpace, sample: VisualSample | None) -> np.ndarray:
         if sample is None:
@@ -69,14 +70,8 @@ class CueModel:
         if sample is None:
             return np.zeros(space.size)
         profile = space.gaussian(sample.heading_deg, self.proprio.width_deg, self.proprio.amplitude)
-        nearness = obstacle_nearness(sample.obstacle_m, self.obstacle_range_m)
-        seen = nearness > 0
-        if seen.any():
-            dips = space.gaussian(sample.obstacle_deg[seen], self.obstacle.width_deg, self.obstacle.amplitude * nearness[seen])
-            profile -= dips.sum(axis=0)
+        for direction, distance in zip(sample.obstacle_deg, sample.obstacle_m):
+            if distance < self.obstacle_range_m:
+                nearness = 1.0 - distance / self.obstacle_range_m  # 1 at contact, 0 at the range
+                profile -= space.gaussian(direction, self.obstacle.width_deg, self.obstacle.amplitude * nearness)
         return profile
-
-
-def obstacle_nearness(distance_m: np.ndarray, range_m: float) -> np.ndarray:
-    """1 at contact, falling linearly to 0 at ``range_m`` and beyond."""
-    return np.clip(1.0 - np.asarray(distance_m) / range_m, 0.0, 1.0)

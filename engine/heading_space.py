@@ -47,11 +47,29 @@ class HeadingSpace:
         ``d`` is the angular distance wrapped to [-180, 180), so a heading of 350 degrees sits
         10 degrees below the field's 0-degree edge and only its tail shows.
         """
+        if np.ndim(center_deg) == 0 and np.ndim(width_deg) == 0 and np.ndim(amplitude) == 0:
+            return self._gaussian_scalar(float(center_deg), float(width_deg), float(amplitude))
         center = np.asarray(center_deg, dtype=float)[..., None]
         distance = (self.angles_deg - center + 180.0) % 360.0 - 180.0
         return np.asarray(amplitude, dtype=float)[..., None] * np.exp(
             -0.5 * (distance / np.asarray(width_deg, dtype=float)[..., None]) ** 2
         )
+
+    def _gaussian_scalar(self, center: float, width: float, amplitude: float) -> np.ndarray:
+        """The same for one cue, in place: the closed loop builds two or three per step."""
+        middle = 0.5 * (self.start_deg + self.end_deg)
+        center = (center - middle + 180.0) % 360.0 - 180.0 + middle
+        g = self.angles_deg - center
+        if not self.end_deg - 180.0 <= center <= self.start_deg + 180.0:
+            # some cells lie more than half a turn away on the line: wrap their distances
+            g += 180.0
+            g %= 360.0
+            g -= 180.0
+        g *= g
+        g *= -0.5 / (width * width)
+        np.exp(g, out=g)
+        g *= amplitude
+        return g
 
     def index_of(self, angle_deg: float) -> int:
         """The cell nearest to a heading (clamped to the field's range)."""

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from app.cli import main
-from tests.crossval import load_params, spec_for, stored_profiles
+from engine.reference_suite import load_params, spec_for, stored_profiles
 
 PROFILES = stored_profiles()
 TOLERANCE = {"cosivina": 1e-4, "cosivina-python": 1e-4, "cedar-fftw": 2e-4}

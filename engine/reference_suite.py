@@ -1,8 +1,8 @@
-"""The DFT cross-framework suite (tests/data/dft-cross-validation) as bindbot field specs.
+"""The DFT cross-framework suite as bindbot field specs (used by the tests and the benchmark).
 
-Source: ../shared/reference/dft-cross-validation, itself from the public repository
-Jgocunha/dynamic-field-theory-software, folder cross-platform-validation/ (see its README.md and
-MANIFEST.tsv for paths, commits and checksums).
+The data live in tests/data/dft-cross-validation, copied from the project's shared reference
+folder, itself from the public repository Jgocunha/dynamic-field-theory-software, folder
+cross-platform-validation/ (its README.md and MANIFEST.tsv give paths, commits and checksums).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-SUITE = Path(__file__).parent / "data" / "dft-cross-validation"
+SUITE = Path(__file__).resolve().parent.parent / "tests" / "data" / "dft-cross-validation"
 
 OUTPUTS = {
     "sigmoid_b100": {"type": "sigmoid", "beta": 100},

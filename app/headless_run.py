@@ -1,0 +1,151 @@
+"""`bindbot run`: one headless closed-loop run written as DIR/run.json and DIR/run.png."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from engine.figures import run_figure
+from engine.scene import Box, Scene, Start, Target
+from engine.simulation import SensorNoise, SimConfig, Simulation
+
+ARENA_MARGIN_M = 0.3  # free floor around the start, target and obstacles
+
+
+@dataclass(frozen=True)
+class RunRequest:
+    scene: Scene
+    config: SimConfig
+    seed: int
+    out: Path
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> RunRequest:
+        """Validate the command line; raises ValueError naming the bad option."""
+        for name in ("visual_delay", "proprio_delay"):
+            value = getattr(args, name)
+            if not 0.0 <= value <= 3.0:
+                raise ValueError(f"--{name.replace('_', '-')}: must lie in 0..3 s, got {value}")
+        if args.window is not None and not 0.05 <= args.window <= 2.0:
+            raise ValueError(f"--window: must lie in 0.05..2 s, got {args.window}")
+        if not 0.0 < args.duration <= 3600.0:
+            raise ValueError(f"--duration: must lie in (0, 3600] s, got {args.duration}")
+        numbers = [*args.target, *args.start, *(v for box in args.obstacle for v in box)]
+        if not all(math.isfinite(v) for v in numbers):
+            raise ValueError("--target/--start/--obstacle: numbers must be finite")
+        for i, (_, _, width, height) in enumerate(args.obstacle):
+            if not (0.0 < width <= 2.0 and 0.0 < height <= 2.0):
+                raise ValueError(f"--obstacle #{i + 1}: width and height must lie in (0, 2] m, got {width} x {height}")
+        start = Start(*args.start)
+        target = Target(*args.target)
+        boxes = tuple(Box(*box) for box in args.obstacle)
+        scene = Scene(bounds=_arena_around(start, target, boxes), start=start, targets=(target,), boxes=boxes)
+        _check_clear(scene)
+        config = SimConfig(
+            visual_delay_s=args.visual_delay,
+            proprio_delay_s=args.proprio_delay,
+            duration_s=args.duration,
+            noise=SensorNoise() if args.noise == "on" else SensorNoise.none(),
+        )
+        if args.window is not None:
+            config = replace(config, window_s=args.window)
+        return cls(scene, config, args.seed, args.out)
+
+
+def _arena_around(start: Start, target: Target, boxes: tuple[Box, ...]) -> tuple[float, float, float, float]:
+    xs = [start.x, target.x, *(b.x - b.width / 2 for b in boxes), *(b.x + b.width / 2 for b in boxes)]
+    ys = [start.y, target.y, *(b.y - b.height / 2 for b in boxes), *(b.y + b.height / 2 for b in boxes)]
+    return (min(xs) - ARENA_MARGIN_M, min(ys) - ARENA_MARGIN_M, max(xs) + ARENA_MARGIN_M, max(ys) + ARENA_MARGIN_M)
+
+
+def _check_clear(scene: Scene) -> None:
+    """The robot must not start inside an obstacle, nor the target sit in one."""
+    robot_radius = SimConfig().robot.body_radius
+    for i, box in enumerate(scene.boxes):
+        for name, x, y, clearance in (("--start", scene.start.x, scene.start.y, robot_radius), ("--target", scene.targets[0].x, scene.targets[0].y, 0.0)):
+            dx = max(abs(x - box.x) - box.width / 2, 0.0)
+            dy = max(abs(y - box.y) - box.height / 2, 0.0)
+            if math.hypot(dx, dy) <= clearance:
+                raise ValueError(f"--obstacle #{i + 1}: overlaps the {name.lstrip('-')} position ({x}, {y})")
+
+
+def run_headless(request: RunRequest, progress: bool = False) -> dict[str, Any]:
+    """Run to the target or the time limit; write run.json and run.png; return a summary."""
+    sim = Simulation(request.config, request.scene)
+    sim.reset(seed=request.seed)
+    total = int(round(request.config.duration_s / request.config.dt))
+    bar = _progress_bar(total, progress)
+    while True:
+        _, _, terminated, truncated, _ = sim.step()
+        bar.update(1)
+        if terminated or truncated:
+            break
+    bar.close()
+    request.out.mkdir(parents=True, exist_ok=True)
+    arrays = sim.trace.arrays()
+    result = run_record(sim, arrays)
+    (request.out / "run.json").write_text(json.dumps(result, indent=1))
+    title = f"visual delay {sim.config.visual_delay_s:g} s, proprio delay {sim.config.proprio_delay_s:g} s"
+    run_figure(request.out / "run.png", request.scene, arrays, sim.space, title)
+    return {
+        "reached": result["reached"],
+        "time_to_target_s": result["time_to_target_s"],
+        "collisions": result["collisions"],
+        "out": str(request.out),
+    }
+
+
+def run_record(sim: Simulation, arrays: dict) -> dict[str, Any]:
+    """What run.json holds: settings, outcome, events and the full trajectory."""
+    cfg = sim.config
+    pose = arrays["pose"]
+    return {
+        "seed": sim.seed,
+        "settings": {
+            "visual_delay_s": cfg.visual_delay_s,
+            "proprio_delay_s": cfg.proprio_delay_s,
+            "window_s": cfg.window_s,
+            "dt_s": cfg.dt,
+            "duration_s": cfg.duration_s,
+        },
+        "scene": _scene_record(sim.scene),
+        "reached": sim.reached_at is not None,
+        "time_to_target_s": sim.reached_at,
+        "response_time_s": sim.response_time_s,
+        "collisions": sim.world.bumps,
+        "path_length_m": float(((pose[1:, :2] - pose[:-1, :2]) ** 2).sum(axis=1).__pow__(0.5).sum()),
+        "events": sim.events,
+        "trajectory": {
+            "columns": ["t", "x", "y", "heading_deg"],
+            "rows": [[round(t, 4), round(x, 5), round(y, 5), round(math.degrees(h), 3)] for t, (x, y, h) in zip(arrays["t"], pose)],
+        },
+    }
+
+
+def _scene_record(scene: Scene) -> dict[str, Any]:
+    return {
+        "bounds": list(scene.bounds),
+        "start": {"x": scene.start.x, "y": scene.start.y, "heading_deg": scene.start.heading_deg},
+        "targets": [{"x": t.x, "y": t.y, "radius": t.radius} for t in scene.targets],
+        "boxes": [{"x": b.x, "y": b.y, "width": b.width, "height": b.height} for b in scene.boxes],
+    }
+
+
+class _NoBar:
+    def update(self, n: int) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _progress_bar(total: int, show: bool):
+    if not show:
+        return _NoBar()
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="step", desc="simulating", leave=False)

@@ -1,0 +1,88 @@
+"""Speed of the engine, as numbers (a benchmark, never a test).
+
+* field_step_us: one Euler step of the paper's 36-neuron field (Heaviside), microseconds;
+* batched_field_steps_per_s: field steps per second when 1000 such fields step together;
+* crossval_suite_s: the whole 100-case DFT cross-validation suite (1000 steps each, logistic
+  sigmoid as COSIVINA) through the public spec path, parsing included, seconds;
+* closed_loop_realtime_factor: one robot (physics, IR and camera, odometry, both delay lines,
+  the field, the controller, trace recording) simulated seconds per wall-clock second.
+
+Each figure is the best of several repeats, which is the least disturbed by other processes.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from engine.field import Field
+from engine.field_spec import parse_specs, run_specs
+from engine.reference_suite import suite_specs
+from engine.scene import Box, Circle, Scene, Start, Target
+from engine.simulation import SimConfig, Simulation
+
+
+def _best_seconds(work: Callable[[], object], repeats: int) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        work()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def field_step_us(steps: int = 20_000, repeats: int = 5) -> float:
+    config = SimConfig()
+    field = Field(config.field.weights(), h=config.field.h, tau=config.field.tau_s, dt=config.dt)
+    stimulus = config.field.space.gaussian(90.0, 10.0, 6.0)
+    return _best_seconds(lambda: field.run(steps, stimulus), repeats) / steps * 1e6
+
+
+def batched_field_steps_per_s(fields: int = 1000, steps: int = 500, repeats: int = 5) -> float:
+    config = SimConfig()
+    space = config.field.space
+    field = Field(config.field.weights(), h=config.field.h, tau=config.field.tau_s, dt=config.dt, batch_shape=(fields,))
+    rng = np.random.default_rng(0)
+    stimulus = space.gaussian(rng.uniform(0, 180, fields), 10.0, rng.uniform(2, 8, fields))
+    return fields * steps / _best_seconds(lambda: field.run(steps, stimulus), repeats)
+
+
+def crossval_suite_s(repeats: int = 5) -> float:
+    specs = suite_specs()
+    return _best_seconds(lambda: run_specs(parse_specs(specs)[0]), repeats)
+
+
+def benchmark_scene() -> Scene:
+    """An arena with a few obstacles: most steps see something with the IR sensors."""
+    return Scene(
+        bounds=(-0.4, -0.4, 1.0, 1.0),
+        start=Start(0.0, 0.0, 45.0),
+        targets=(Target(0.8, 0.8),),
+        boxes=(Box(0.37, 0.29, 0.06, 0.06), Box(0.1, 0.5, 0.3, 0.05)),
+        circles=(Circle(0.6, 0.2, 0.05),),
+    )
+
+
+def closed_loop_realtime_factor(sim_seconds: float = 30.0, repeats: int = 3) -> float:
+    config = SimConfig(duration_s=sim_seconds, stop_at_target=False)
+    sim = Simulation(config, benchmark_scene())
+
+    def run() -> None:
+        sim.reset(seed=1)
+        while True:
+            _, _, terminated, truncated, _ = sim.step()
+            if terminated or truncated:
+                break
+
+    return sim_seconds / _best_seconds(run, repeats)
+
+
+def run_benchmarks() -> dict[str, float]:
+    return {
+        "field_step_us": field_step_us(),
+        "batched_field_steps_per_s": batched_field_steps_per_s(),
+        "crossval_suite_s": crossval_suite_s(),
+        "closed_loop_realtime_factor": closed_loop_realtime_factor(),
+    }

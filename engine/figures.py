@@ -1,0 +1,75 @@
+"""Pictures of runs: the path in the arena and the field's activation over time."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # headless: files only, never a window
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Circle as CirclePatch, Rectangle  # noqa: E402
+
+from engine.heading_space import HeadingSpace  # noqa: E402
+from engine.scene import Scene  # noqa: E402
+
+
+def draw_scene(ax: plt.Axes, scene: Scene) -> None:
+    """Arena walls, obstacles, targets and the start pose."""
+    xmin, ymin, xmax, ymax = scene.bounds
+    ax.add_patch(Rectangle((xmin, ymin), xmax - xmin, ymax - ymin, fill=False, lw=2, color="0.3"))
+    for box in scene.boxes:
+        ax.add_patch(
+            Rectangle(
+                (box.x - box.width / 2, box.y - box.height / 2),
+                box.width,
+                box.height,
+                angle=box.angle_deg,
+                rotation_point="center",
+                color="0.45",
+            )
+        )
+    for circle in scene.circles:
+        ax.add_patch(CirclePatch((circle.x, circle.y), circle.radius, color="0.45"))
+    for target in scene.targets:
+        ax.add_patch(CirclePatch((target.x, target.y), target.radius, color="gold", ec="darkorange", lw=1.5, zorder=3))
+    ax.set_xlim(xmin - 0.02, xmax + 0.02)
+    ax.set_ylim(ymin - 0.02, ymax + 0.02)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+def draw_path(ax: plt.Axes, pose: np.ndarray, label: str | None = None, color: str | None = None, radius: float = 0.037) -> None:
+    line = ax.plot(pose[:, 0], pose[:, 1], lw=1.8, label=label, color=color)[0]
+    ax.add_patch(CirclePatch((pose[-1, 0], pose[-1, 1]), radius, fill=False, color=line.get_color(), lw=1.5))
+    ax.plot(pose[0, 0], pose[0, 1], "o", color=line.get_color(), ms=4)
+
+
+def draw_activation(ax: plt.Axes, t: np.ndarray, u: np.ndarray, space: HeadingSpace) -> None:
+    """u(x, t) as an image: time across, heading up; the 0 contour marks the output."""
+    limit = max(1e-9, float(np.max(np.abs(u))))
+    extent = (t[0], t[-1], space.start_deg - space.step_deg / 2, space.end_deg + space.step_deg / 2)
+    image = ax.imshow(u.T, origin="lower", aspect="auto", extent=extent, cmap="RdBu_r", vmin=-limit, vmax=limit, interpolation="nearest")
+    if np.any(u > 0) and np.any(u < 0) and len(t) > 1:
+        ax.contour(t, space.angles_deg, u.T, levels=[0.0], colors="k", linewidths=0.8)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("heading (deg)")
+    plt.colorbar(image, ax=ax, label="u")
+
+
+def run_figure(path: Path, scene: Scene, arrays: dict[str, np.ndarray], space: HeadingSpace, title: str) -> None:
+    fig, (arena, field) = plt.subplots(1, 2, figsize=(12, 5), gridspec_kw={"width_ratios": [1, 1.3]})
+    draw_scene(arena, scene)
+    draw_path(arena, arrays["pose"])
+    arena.set_title(title)
+    draw_activation(field, arrays["t"], arrays["u"], space)
+    field.plot(arrays["t"], np.degrees(arrays["pose"][:, 2]), color="lime", lw=1.2, label="heading")
+    field.plot(arrays["t"], arrays["decision"], color="k", lw=1.0, ls="--", label="decision")
+    field.set_ylim(space.start_deg - space.step_deg / 2, space.end_deg + space.step_deg / 2)
+    field.legend(loc="upper right", fontsize=8)
+    field.set_title("field activation u(x, t)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

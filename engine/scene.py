@@ -1,0 +1,77 @@
+"""What is in the arena: its bounds, the robot's start, targets and obstacles (metres, degrees)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from engine.world import World
+
+
+@dataclass(frozen=True)
+class Start:
+    x: float = 0.0
+    y: float = 0.0
+    heading_deg: float = 0.0
+
+    @property
+    def heading(self) -> float:
+        return math.radians(self.heading_deg)
+
+
+@dataclass(frozen=True)
+class Box:
+    x: float
+    y: float
+    width: float
+    height: float
+    angle_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class Circle:
+    x: float
+    y: float
+    radius: float
+
+
+@dataclass(frozen=True)
+class Target:
+    x: float
+    y: float
+    radius: float = 0.03
+
+
+@dataclass(frozen=True)
+class Scene:
+    bounds: tuple[float, float, float, float] = (-0.3, -0.5, 1.2, 1.0)
+    start: Start = Start()
+    targets: tuple[Target, ...] = ()
+    boxes: tuple[Box, ...] = ()
+    circles: tuple[Circle, ...] = ()
+
+    def __post_init__(self) -> None:
+        xmin, ymin, xmax, ymax = self.bounds
+        if not (xmax > xmin and ymax > ymin):
+            raise ValueError(f"bounds: need xmin < xmax and ymin < ymax, got {self.bounds}")
+        points = [("start", self.start.x, self.start.y)]
+        points += [(f"targets[{i}]", t.x, t.y) for i, t in enumerate(self.targets)]
+        points += [(f"boxes[{i}]", b.x, b.y) for i, b in enumerate(self.boxes)]
+        points += [(f"circles[{i}]", c.x, c.y) for i, c in enumerate(self.circles)]
+        for name, x, y in points:
+            if not (xmin < x < xmax and ymin < y < ymax):
+                raise ValueError(f"{name}: ({x}, {y}) lies outside the arena {self.bounds}")
+        for i, b in enumerate(self.boxes):
+            if not (b.width > 0 and b.height > 0):
+                raise ValueError(f"boxes[{i}]: width and height must be > 0")
+        for i, c in enumerate(self.circles):
+            if not c.radius > 0:
+                raise ValueError(f"circles[{i}]: radius must be > 0")
+
+    def build(self, world: World) -> None:
+        for box in self.boxes:
+            world.add_box(box.x, box.y, box.width, box.height, math.radians(box.angle_deg))
+        for circle in self.circles:
+            world.add_circle(circle.x, circle.y, circle.radius)
+        for target in self.targets:
+            world.add_target(target.x, target.y, target.radius)

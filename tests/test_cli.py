@@ -1,0 +1,147 @@
+"""The command line as a user meets it: real subprocesses, exit codes, one-line errors."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def bindbot(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, env=env, cwd=cwd, timeout=300)
+
+
+SPEC = {
+    "size": 100,
+    "tau": 25,
+    "h": -8,
+    "dt": 25,
+    "circular": True,
+    "output": {"type": "sigmoid", "beta": 100},
+    "kernel": {"type": "gauss", "sigma": 3, "amplitude": 8, "global": 0.0},
+    "stimuli": [{"position": 50, "sigma": 5, "amplitude": 12}],
+    "phases": [{"steps": 500}, {"steps": 500, "stimuli": False}],
+}
+
+
+def test_field_run_one_spec_and_a_list(tmp_path):
+    one = tmp_path / "one.json"
+    one.write_text(json.dumps(SPEC))
+    result = bindbot("field", "run", str(one))
+    assert result.returncode == 0, result.stderr
+    out = json.loads(result.stdout)
+    assert len(out["profiles"]) == 2 and len(out["profiles"][0]) == 100
+    assert max(out["profiles"][0]) > 0 and out["profiles"][0].index(max(out["profiles"][0])) == 49
+    assert max(out["profiles"][1]) < 0  # no memory: the peak decays once the stimulus is off
+
+    many = tmp_path / "many.json"
+    weak = {**SPEC, "stimuli": [{"position": 20, "sigma": 5, "amplitude": 4}]}
+    many.write_text(json.dumps([SPEC, weak, {**SPEC, "output": {"type": "heaviside"}}]))
+    result = bindbot("field", "run", str(many))
+    assert result.returncode == 0, result.stderr
+    out = json.loads(result.stdout)
+    assert isinstance(out, list) and len(out) == 3
+    assert out[0] == json.loads(bindbot("field", "run", str(one)).stdout)  # batching changes nothing
+    assert max(out[1]["profiles"][0]) < 0
+
+
+@pytest.mark.parametrize(
+    "change, named",
+    [
+        ({"tau": -1}, "spec.tau"),
+        ({"size": "big"}, "spec.size"),
+        ({"kernel": {"type": "gauss", "sigma": 0, "amplitude": 8}}, "spec.kernel.sigma"),
+        ({"kernel": {"type": "donut"}}, "spec.kernel"),
+        ({"output": {"type": "sigmoid", "beta": -2}}, "spec.output.beta"),
+        ({"stimuli": [{"position": 150, "sigma": 5, "amplitude": 1}]}, "spec.stimuli.0.position"),
+        ({"phases": []}, "spec.phases"),
+        ({"phases": [{"steps": -5}]}, "spec.phases.0.steps"),
+        ({"dt": 50}, "spec.dt"),
+        ({"colour": "red"}, "spec.colour"),
+    ],
+)
+def test_bad_spec_gets_one_line_naming_the_field(tmp_path, change, named):
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps({**SPEC, **change}))
+    result = bindbot("field", "run", str(path))
+    assert result.returncode != 0
+    assert result.stdout == ""
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert named in lines[0]
+    assert "Traceback" not in result.stderr
+
+
+def test_bad_spec_in_a_list_names_its_index(tmp_path):
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps([SPEC, {**SPEC, "h": "low"}]))
+    result = bindbot("field", "run", str(path))
+    assert result.returncode != 0 and "spec[1].h" in result.stderr
+
+
+@pytest.mark.parametrize("content, named", [("{not json", "not valid JSON"), (None, "cannot read"), ("[]", "empty"), ("7", "spec")])
+def test_unreadable_spec_file(tmp_path, content, named):
+    path = tmp_path / "spec.json"
+    if content is not None:
+        path.write_text(content)
+    result = bindbot("field", "run", str(path))
+    assert result.returncode != 0 and named in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_run_reaches_target_and_writes_json_and_png(tmp_path):
+    out = tmp_path / "run"
+    result = bindbot("run", "--target", "0.55", "0.45", "--seed", "2", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    record = json.loads((out / "run.json").read_text())
+    assert record["reached"] is True and record["collisions"] == 0
+    assert record["time_to_target_s"] == pytest.approx(record["events"][-1]["t"])
+    assert record["events"][-1]["type"] == "reached"
+    rows = record["trajectory"]["rows"]
+    assert rows[0][:3] == [0.0, 0.0, 0.0]
+    assert abs(rows[-1][1] - 0.55) < 0.08 and abs(rows[-1][2] - 0.45) < 0.08
+    png = (out / "run.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+
+
+def test_run_avoids_obstacle_without_delay_and_bumps_with_proprio_delay(tmp_path):
+    layout = ["--start", "0", "0", "45", "--target", "0.6", "0.6", "--obstacle", "0.37", "0.29", "0.06", "0.06", "--seed", "1"]
+    clean = bindbot("run", *layout, "--out", str(tmp_path / "a"))
+    assert clean.returncode == 0, clean.stderr
+    record = json.loads((tmp_path / "a" / "run.json").read_text())
+    assert record["reached"] and record["collisions"] == 0
+    late = bindbot("run", *layout, "--proprio-delay", "1.0", "--out", str(tmp_path / "b"))
+    assert late.returncode == 0, late.stderr
+    assert json.loads((tmp_path / "b" / "run.json").read_text())["collisions"] >= 1
+
+
+@pytest.mark.parametrize(
+    "args, named",
+    [
+        (["--target", "0.5", "0.5", "--visual-delay", "-1"], "--visual-delay"),
+        (["--target", "0.5", "0.5", "--window", "9"], "--window"),
+        (["--target", "0.5", "0.5", "--obstacle", "0", "0", "0.1", "0.1"], "--obstacle"),
+        (["--target", "0.5", "0.5", "--obstacle", "0.3", "0.3", "0", "0.1"], "--obstacle"),
+        (["--target", "0.5", "nan"], "--target"),
+        (["--target", "0.5"], "--target"),
+        (["--target", "0.5", "0.5", "--duration", "0"], "--duration"),
+    ],
+)
+def test_run_bad_arguments(tmp_path, args, named):
+    out = tmp_path / "out"
+    result = bindbot("run", *args, "--out", str(out))
+    assert result.returncode == 2
+    assert named in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_bench_prints_the_four_figures():
+    result = bindbot("bench", "--json")
+    assert result.returncode == 0, result.stderr
+    figures = json.loads(result.stdout)
+    assert set(figures) >= {"field_step_us", "batched_field_steps_per_s", "crossval_suite_s", "closed_loop_realtime_factor"}
+    assert all(value > 0 for value in figures.values())
