@@ -64,14 +64,14 @@ class CueModel:
     def visual_input(self, space: HeadingSpace, sample: VisualSample | None) -> np.ndarray:
         if sample is None:
             return np.zeros(space.size)
-        return space.gaussian(sample.target_deg, self.visual.width_deg, self.visual.amplitude)
+        return space.bump(sample.target_deg, self.visual.width_deg, self.visual.amplitude)
 
     def proprio_input(self, space: HeadingSpace, sample: ProprioSample | None) -> np.ndarray:
         if sample is None:
             return np.zeros(space.size)
-        profile = space.gaussian(sample.heading_deg, self.proprio.width_deg, self.proprio.amplitude)
+        profile = space.bump(sample.heading_deg, self.proprio.width_deg, self.proprio.amplitude)
         for direction, distance in zip(sample.obstacle_deg, sample.obstacle_m):
             if distance < self.obstacle_range_m:
                 nearness = 1.0 - distance / self.obstacle_range_m  # 1 at contact, 0 at the range
-                profile -= space.gaussian(direction, self.obstacle.width_deg, self.obstacle.amplitude * nearness)
+                profile -= space.bump(direction, self.obstacle.width_deg, self.obstacle.amplitude * nearness)
         return profile

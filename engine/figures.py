@@ -59,13 +59,21 @@ def draw_activation(ax: plt.Axes, t: np.ndarray, u: np.ndarray, space: HeadingSp
     plt.colorbar(image, ax=ax, label="u")
 
 
+def wrapped_degrees(heading_rad: np.ndarray) -> np.ndarray:
+    """Headings in degrees wrapped to [-180, 180), with a gap (NaN) where the wrap jumps, so a
+    plotted line does not cross the whole axis."""
+    degrees = (np.degrees(heading_rad) + 180.0) % 360.0 - 180.0
+    jumps = np.abs(np.diff(degrees, prepend=degrees[:1])) > 180.0
+    return np.where(jumps, np.nan, degrees)
+
+
 def run_figure(path: Path, scene: Scene, arrays: dict[str, np.ndarray], space: HeadingSpace, title: str) -> None:
     fig, (arena, field) = plt.subplots(1, 2, figsize=(12, 5), gridspec_kw={"width_ratios": [1, 1.3]})
     draw_scene(arena, scene)
     draw_path(arena, arrays["pose"])
     arena.set_title(title)
     draw_activation(field, arrays["t"], arrays["u"], space)
-    field.plot(arrays["t"], np.degrees(arrays["pose"][:, 2]), color="lime", lw=1.2, label="heading")
+    field.plot(arrays["t"], wrapped_degrees(arrays["pose"][:, 2]), color="lime", lw=1.2, label="heading")
     field.plot(arrays["t"], arrays["decision"], color="k", lw=1.0, ls="--", label="decision")
     field.set_ylim(space.start_deg - space.step_deg / 2, space.end_deg + space.step_deg / 2)
     field.legend(loc="upper right", fontsize=8)

@@ -47,16 +47,15 @@ class HeadingSpace:
         ``d`` is the angular distance wrapped to [-180, 180), so a heading of 350 degrees sits
         10 degrees below the field's 0-degree edge and only its tail shows.
         """
-        if np.ndim(center_deg) == 0 and np.ndim(width_deg) == 0 and np.ndim(amplitude) == 0:
-            return self._gaussian_scalar(float(center_deg), float(width_deg), float(amplitude))
         center = np.asarray(center_deg, dtype=float)[..., None]
         distance = (self.angles_deg - center + 180.0) % 360.0 - 180.0
         return np.asarray(amplitude, dtype=float)[..., None] * np.exp(
             -0.5 * (distance / np.asarray(width_deg, dtype=float)[..., None]) ** 2
         )
 
-    def _gaussian_scalar(self, center: float, width: float, amplitude: float) -> np.ndarray:
-        """The same for one cue, in place: the closed loop builds two or three per step."""
+    def bump(self, center: float, width: float, amplitude: float) -> np.ndarray:
+        """:meth:`gaussian` for one cue (plain floats), computed in place: the closed loop builds
+        two or more of these every step."""
         middle = 0.5 * (self.start_deg + self.end_deg)
         center = (center - middle + 180.0) % 360.0 - 180.0 + middle
         g = self.angles_deg - center
