@@ -123,6 +123,8 @@ def parse_specs(data: Any) -> tuple[list[FieldSpec], bool]:
 
 
 def _parse_one(data: Any, prefix: str) -> FieldSpec:
+    if not isinstance(data, dict):
+        raise SpecError(f"spec{prefix}: must be a JSON object, got {type(data).__name__} {data!r:.40}")
     try:
         return FieldSpec.model_validate(data)
     except ValidationError as error:
