@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from engine.figures import run_figure
+from engine.progress import progress_bar
 from engine.scene import Box, Scene, Start, Target
 from engine.simulation import SensorNoise, SimConfig, Simulation
 
@@ -78,7 +79,7 @@ def run_headless(request: RunRequest, progress: bool = False) -> dict[str, Any]:
     sim = Simulation(request.config, request.scene)
     sim.reset(seed=request.seed)
     total = int(round(request.config.duration_s / request.config.dt))
-    bar = _progress_bar(total, progress)
+    bar = progress_bar(total, progress, "simulating", unit="step")
     while True:
         _, _, terminated, truncated, _ = sim.step()
         bar.update(1)
@@ -133,19 +134,3 @@ def _scene_record(scene: Scene) -> dict[str, Any]:
         "targets": [{"x": t.x, "y": t.y, "radius": t.radius} for t in scene.targets],
         "boxes": [{"x": b.x, "y": b.y, "width": b.width, "height": b.height} for b in scene.boxes],
     }
-
-
-class _NoBar:
-    def update(self, n: int) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
-def _progress_bar(total: int, show: bool):
-    if not show:
-        return _NoBar()
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="step", desc="simulating", leave=False)

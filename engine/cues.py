@@ -35,9 +35,11 @@ class CueParams:
 
 @dataclass(frozen=True)
 class VisualSample:
-    """Direction of the target in the start frame (degrees), as the camera reports it."""
+    """Direction of the target (degrees) and its distance (m, None if unknown), as the camera
+    reports them."""
 
     target_deg: float
+    distance_m: float | None = None
 
 
 @dataclass(frozen=True)
@@ -53,23 +55,52 @@ class ProprioSample:
 
 @dataclass(frozen=True)
 class CueModel:
-    """How samples become field input."""
+    """How samples become field input.
 
-    visual: CueParams = CueParams(amplitude=6.0, width_deg=10.0)
-    proprio: CueParams = CueParams(amplitude=4.5, width_deg=15.0)
+    Each cue's amplitude depends on the target's distance r: within reach the proprioceptive
+    cue dominates, far away the visual one (the paper's Fig. 4 against its Fig. 1, after van
+    Beers et al.). With ``far(r) = r^2 / (r^2 + reach_m^2)`` (0 at the body, 1/2 at reach_m,
+    towards 1 beyond),
+
+        A_visual(r)  = near_visual_amplitude  + (visual.amplitude  - near_visual_amplitude)  far(r)
+        A_proprio(r) = near_proprio_amplitude + (proprio.amplitude - near_proprio_amplitude) far(r)
+
+    so ``visual.amplitude`` and ``proprio.amplitude`` are the amplitudes for a distant target.
+    An unknown distance counts as distant.
+    """
+
+    visual: CueParams = CueParams(amplitude=5.0, width_deg=10.0)
+    proprio: CueParams = CueParams(amplitude=2.0, width_deg=15.0)
+    near_visual_amplitude: float = 2.0
+    near_proprio_amplitude: float = 5.0
+    reach_m: float = 0.15
     # the dip at a blocked direction: full amplitude at contact, none from obstacle_range_m on
     obstacle: CueParams = CueParams(amplitude=8.0, width_deg=20.0)
     obstacle_range_m: float = 0.08
 
+    def amplitudes(self, distance_m: float | None) -> tuple[float, float]:
+        """(visual, proprioceptive) amplitude for a target at ``distance_m``."""
+        far = 1.0 if distance_m is None else distance_m**2 / (distance_m**2 + self.reach_m**2)
+        return (
+            self.near_visual_amplitude + (self.visual.amplitude - self.near_visual_amplitude) * far,
+            self.near_proprio_amplitude + (self.proprio.amplitude - self.near_proprio_amplitude) * far,
+        )
+
     def visual_input(self, space: HeadingSpace, sample: VisualSample | None) -> np.ndarray:
         if sample is None:
             return np.zeros(space.size)
-        return space.bump(sample.target_deg, self.visual.width_deg, self.visual.amplitude)
+        amplitude = self.amplitudes(sample.distance_m)[0]
+        return space.bump(sample.target_deg, self.visual.width_deg, amplitude)
 
-    def proprio_input(self, space: HeadingSpace, sample: ProprioSample | None) -> np.ndarray:
+    def proprio_input(
+        self, space: HeadingSpace, sample: ProprioSample | None, target_distance_m: float | None = None
+    ) -> np.ndarray:
+        """The proprioceptive input; ``target_distance_m`` (the last perceived distance of the
+        target, if any) sets its weight."""
         if sample is None:
             return np.zeros(space.size)
-        profile = space.bump(sample.heading_deg, self.proprio.width_deg, self.proprio.amplitude)
+        amplitude = self.amplitudes(target_distance_m)[1]
+        profile = space.bump(sample.heading_deg, self.proprio.width_deg, amplitude)
         for direction, distance in zip(sample.obstacle_deg, sample.obstacle_m):
             if distance < self.obstacle_range_m:
                 nearness = 1.0 - distance / self.obstacle_range_m  # 1 at contact, 0 at the range

@@ -81,16 +81,22 @@ class HeadingSpace:
         return int(index)
 
     def peak_heading(self, u: np.ndarray) -> float | None:
-        """Heading read out of one field state: centroid of the supra-threshold bump that holds
-        the highest activation, weighted by activation; None if no cell is above 0."""
+        """Heading read out of one field state, None if no cell is above 0.
+
+        The centroid (weighted by activation) of the supra-threshold bump that holds the highest
+        activation, taken over a window symmetric about the maximum, as wide as the bump reaches
+        on its shorter side: a bump cut off by the field's border would otherwise pull the
+        readout away from the border.
+        """
         best = int(np.argmax(u))
         if u[best] <= 0:
             return None
-        lo = best
-        while lo > 0 and u[lo - 1] > 0:
-            lo -= 1
-        hi = best
-        while hi < self.size - 1 and u[hi + 1] > 0:
-            hi += 1
-        weights = u[lo : hi + 1]
-        return float(np.dot(weights, self.angles_deg[lo : hi + 1]) / weights.sum())
+        left = 0
+        while best - left > 0 and u[best - left - 1] > 0:
+            left += 1
+        right = 0
+        while best + right < self.size - 1 and u[best + right + 1] > 0:
+            right += 1
+        reach = min(left, right)
+        weights = u[best - reach : best + reach + 1]
+        return float(np.dot(weights, self.angles_deg[best - reach : best + reach + 1]) / weights.sum())

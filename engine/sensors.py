@@ -227,6 +227,7 @@ class Camera:
         range_m: float = math.inf,
         failure_prob: float = 0.0,
         bearing_noise_deg: float = 0.0,
+        distance_noise: float = 0.0,
     ) -> None:
         if not 0.0 < fov_deg <= 360.0:
             raise ValueError("fov_deg must be in (0, 360]")
@@ -236,6 +237,7 @@ class Camera:
         self.range_m = float(range_m)
         self.failure_prob = float(failure_prob)
         self.bearing_noise_deg = float(bearing_noise_deg)
+        self.distance_noise = float(distance_noise)
 
     def visible_target(self, world: "World") -> tuple[int, float, float] | None:
         """Noise-free (target id, bearing rad, distance m) of the nearest visible target."""
@@ -258,19 +260,28 @@ class Camera:
             best = (t.id, bearing, dist)
         return best
 
-    def read(self, world: "World", rng: np.random.Generator) -> float | None:
-        """Bearing (rad, relative to the heading, counter-clockwise positive) of the nearest
-        visible target, or None when none is visible or the reading failed."""
+    def observe(self, world: "World", rng: np.random.Generator) -> tuple[float, float] | None:
+        """(bearing rad, distance m) of the nearest visible target, or None when none is visible
+        or the reading failed. The bearing is relative to the heading, counter-clockwise
+        positive; the distance is the camera's estimate from the target's apparent size, with
+        ``distance_noise`` relative sd."""
         # The failure draw comes first and unconditionally (when enabled), so the random stream
         # does not depend on what happens to be visible.
         failed = self.failure_prob > 0.0 and rng.random() < self.failure_prob
         seen = self.visible_target(world)
         if failed or seen is None:
             return None
-        bearing = seen[1]
+        _, bearing, distance = seen
         if self.bearing_noise_deg > 0.0:
             bearing = wrap_angle(bearing + math.radians(self.bearing_noise_deg) * rng.standard_normal())
-        return bearing
+        if self.distance_noise > 0.0:
+            distance *= max(0.0, 1.0 + self.distance_noise * float(rng.standard_normal()))
+        return bearing, distance
+
+    def read(self, world: "World", rng: np.random.Generator) -> float | None:
+        """Bearing alone (see :meth:`observe`)."""
+        seen = self.observe(world, rng)
+        return None if seen is None else seen[0]
 
 
 class Odometry:

@@ -25,7 +25,7 @@ means late obstacle avoidance. The low-level heading servo reads the odometry di
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field as dataclass_field, replace
+from dataclasses import dataclass, field as dataclass_field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -78,11 +78,12 @@ class SensorNoise:
     ir_failure_prob: float = 0.02
     camera_failure_prob: float = 0.02
     camera_bearing_sd_deg: float = 1.0
+    camera_distance_sd: float = 0.1  # relative
     motor_noise: float = 0.05  # relative sd of each wheel's speed
 
     @classmethod
     def none(cls) -> SensorNoise:
-        return cls(0.0, 0.0, 0.0, 0.0, 0.0)
+        return cls(**{f.name: 0.0 for f in fields(cls)})
 
 
 @dataclass(frozen=True)
@@ -188,6 +189,7 @@ class Simulation:
             fov_deg=cfg.camera_fov_deg,
             failure_prob=cfg.noise.camera_failure_prob,
             bearing_noise_deg=cfg.noise.camera_bearing_sd_deg,
+            distance_noise=cfg.noise.camera_distance_sd,
         )
         self.field = Field(
             self._weights,
@@ -205,6 +207,7 @@ class Simulation:
         self._steps = 0
         self._memory: VisualSample | None = None
         self._memory_age = math.inf
+        self._perceived_distance: float | None = None
         self.search = Search(cfg.search, self.rng, (self.space.start_deg, self.space.end_deg))
         self.decision_deg: float | None = None
         self.visual_input = np.zeros(self.space.size)
@@ -237,7 +240,9 @@ class Simulation:
 
         # 3. integrate
         self.visual_input = cfg.cues.visual_input(self.space, visual)
-        self.proprio_input = cfg.cues.proprio_input(self.space, proprio)
+        if visual is not None:
+            self._perceived_distance = visual.distance_m
+        self.proprio_input = cfg.cues.proprio_input(self.space, proprio, self._perceived_distance)
         u = self.field.step(self.visual_input + self.proprio_input)
         self._steps += 1
         now = self._steps * cfg.dt
@@ -335,9 +340,10 @@ class Simulation:
 
     # ------------------------------------------------------------------ internals
     def _see(self, odometry_heading: float) -> VisualSample | None:
-        bearing = self.camera.read(self.world, self.rng)
-        if bearing is not None:
-            self._memory = VisualSample(math.degrees(odometry_heading + bearing))
+        seen = self.camera.observe(self.world, self.rng)
+        if seen is not None:
+            bearing, distance = seen
+            self._memory = VisualSample(math.degrees(odometry_heading + bearing), distance)
             self._memory_age = 0.0
             return self._memory
         self._memory_age += self.config.dt

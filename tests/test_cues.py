@@ -41,7 +41,7 @@ def test_delay_line_changes_while_running():
 
 def test_cue_inputs_are_gaussians_over_heading():
     cues = CueModel(visual=CueParams(6.0, 10.0), proprio=CueParams(4.0, 20.0))
-    visual = cues.visual_input(SPACE, VisualSample(60.0))
+    visual = cues.visual_input(SPACE, VisualSample(60.0))  # unknown distance: the far amplitude
     assert visual.max() == pytest.approx(6.0)
     assert SPACE.angles_deg[np.argmax(visual)] == 60.0
     assert visual[SPACE.index_of(70.0)] == pytest.approx(6.0 * math.exp(-0.5))
@@ -50,6 +50,17 @@ def test_cue_inputs_are_gaussians_over_heading():
     proprio = cues.proprio_input(SPACE, ProprioSample(90.0, tuple(np.linspace(0, 315, 8).tolist()), far))
     assert proprio.max() == pytest.approx(4.0)
     assert proprio[SPACE.index_of(110.0)] == pytest.approx(4.0 * math.exp(-0.5))
+
+
+def test_cue_weights_follow_target_distance():
+    cues = CueModel()
+    near_visual, near_proprio = cues.amplitudes(0.0)
+    far_visual, far_proprio = cues.amplitudes(5.0)
+    assert near_proprio > near_visual and far_visual > far_proprio
+    half = cues.amplitudes(cues.reach_m)
+    assert half[0] == pytest.approx((near_visual + cues.visual.amplitude) / 2)
+    assert cues.amplitudes(None) == (cues.visual.amplitude, cues.proprio.amplitude)
+    assert cues.visual_input(SPACE, VisualSample(60.0, 0.05)).max() < cues.visual_input(SPACE, VisualSample(60.0, 1.0)).max()
 
 
 def test_obstacle_seen_by_ir_dips_the_proprioceptive_cue():
@@ -70,12 +81,17 @@ def test_response_time_measure():
 
 
 def one_cue_run(visual_delay: float, proprio_delay: float, only: str) -> float:
-    """Response time with one cue switched off (amplitude 0); the robot faces the target."""
-    cues = CueModel()
-    if only == "visual":
-        cues = replace(cues, proprio=replace(cues.proprio, amplitude=0.0))
-    else:
-        cues = replace(cues, visual=replace(cues.visual, amplitude=0.0))
+    """Response time with one cue switched off (amplitude 0) and the other strong enough alone;
+    the robot faces the target."""
+    strong, off = 6.0, 0.0
+    visual, proprio = (strong, off) if only == "visual" else (off, strong)
+    cues = replace(
+        CueModel(),
+        visual=replace(CueModel().visual, amplitude=visual),
+        proprio=replace(CueModel().proprio, amplitude=proprio),
+        near_visual_amplitude=visual,
+        near_proprio_amplitude=proprio,
+    )
     config = SimConfig(cues=cues, noise=SensorNoise.none(), visual_delay_s=visual_delay, proprio_delay_s=proprio_delay, duration_s=3.0)
     scene = Scene(start=Start(0.0, 0.0, 60.0), targets=(Target(0.5 * math.cos(math.radians(60)), 0.5 * math.sin(math.radians(60))),))
     sim = Simulation(config, scene)

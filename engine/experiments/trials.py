@@ -1,0 +1,61 @@
+"""Running independent trials: in parallel across the CPU cores, in order, with a progress bar.
+
+Each trial is a top-level function of plain arguments (so it can cross a process boundary)
+and gets its own seed from ``trial_seeds``; results come back in submission order, so a run is
+the same whatever the number of workers.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from engine.progress import progress_bar
+
+
+def trial_seeds(seed: int, count: int) -> list[int]:
+    """``count`` independent 32-bit seeds derived from one experiment seed."""
+    return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(count)]
+
+
+def worker_count() -> int:
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+
+
+def run_trials(
+    function: Callable[..., Any],
+    jobs: Sequence[tuple],
+    *,
+    progress: bool = False,
+    label: str = "trials",
+    workers: int | None = None,
+) -> list[Any]:
+    """``[function(*job) for job in jobs]``, spread over ``workers`` processes."""
+    workers = worker_count() if workers is None else workers
+    bar = progress_bar(len(jobs), progress, label, unit="trial")
+    results: list[Any] = []
+    if workers <= 1 or len(jobs) <= 1:
+        for job in jobs:
+            results.append(function(*job))
+            bar.update(1)
+    else:
+        # fork: the workers inherit the imported engine, no re-import per process
+        context = multiprocessing.get_context("fork")
+        with context.Pool(workers) as pool:
+            for result in pool.imap(_Call(function), jobs, chunksize=1):
+                results.append(result)
+                bar.update(1)
+    bar.close()
+    return results
+
+
+class _Call:
+    def __init__(self, function: Callable[..., Any]) -> None:
+        self.function = function
+
+    def __call__(self, job: tuple) -> Any:
+        return self.function(*job)

@@ -1,0 +1,129 @@
+"""Fig. 5: cue widths and amplitudes tuned after van Beers et al.; the target direction goes
+0 -> 15 -> 30 -> 50 degrees; no delay, and a 15-step delay of each cue.
+
+The paper changes the cue parameters for this figure only: vision the sharper cue in direction
+(azimuth), proprioception broader, the two closer in weight than in the default model.
+
+Findings: all three conditions end within 3 degrees of each commanded heading; each delayed
+condition reaches (settles within 3 degrees of) each new heading later than without delay, on
+average over the trials.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from engine.cues import CueModel, CueParams
+from engine.experiments.findings import Finding
+from engine.experiments.heading_steps import summarise
+from engine.experiments.heading_task import REACHED_WITHIN_DEG, heading_run
+from engine.experiments.trials import run_trials, trial_seeds
+from engine.simulation import SimConfig
+
+NAME = "tuned-heading"
+HEADINGS_DEG = [0.0, 15.0, 30.0, 50.0]
+DELAY_STEPS = 15
+HOLD_S = 4.0
+DEFAULT_TRIALS = 20
+CONDITIONS = ("none", "visual", "proprio")
+TUNED_CUES = replace(CueModel(), visual=CueParams(amplitude=4.0, width_deg=7.0), proprio=CueParams(amplitude=3.5, width_deg=12.0))
+
+
+def condition_config(condition: str) -> SimConfig:
+    base = SimConfig(cues=TUNED_CUES)
+    delay = DELAY_STEPS * base.dt
+    if condition == "visual":
+        return replace(base, visual_delay_s=delay)
+    if condition == "proprio":
+        return replace(base, proprio_delay_s=delay)
+    return base
+
+
+def _trial(condition: str, seed: int) -> dict:
+    return heading_run(condition_config(condition), HEADINGS_DEG, HOLD_S, seed)
+
+
+def run(trials: int = DEFAULT_TRIALS, seed: int = 0, progress: bool = False) -> dict:
+    seeds = trial_seeds(seed, trials)
+    jobs = [(c, trial_seed) for c in CONDITIONS for trial_seed in seeds]
+    results = run_trials(_trial, jobs, progress=progress, label=NAME)
+    conditions = {c: summarise([r for (jc, _), r in zip(jobs, results) if jc == c]) for c in CONDITIONS}
+    return {
+        "headings_deg": HEADINGS_DEG,
+        "delay_steps": DELAY_STEPS,
+        "delay_s": DELAY_STEPS * SimConfig().dt,
+        "hold_s": HOLD_S,
+        "trials": trials,
+        "seed": seed,
+        "cues": {
+            "visual": {"amplitude": TUNED_CUES.visual.amplitude, "width_deg": TUNED_CUES.visual.width_deg},
+            "proprio": {"amplitude": TUNED_CUES.proprio.amplitude, "width_deg": TUNED_CUES.proprio.width_deg},
+        },
+        "conditions": conditions,
+    }
+
+
+def findings(data: dict) -> list[Finding]:
+    headings = data["headings_deg"]
+    conditions = data["conditions"]
+    errors = {c: [abs(f - h) for f, h in zip(conditions[c]["final_heading_deg"], headings)] for c in CONDITIONS}
+    out = [
+        Finding(
+            NAME,
+            "all three conditions end at each commanded heading",
+            f"mean final heading of every step within {REACHED_WITHIN_DEG:g} degrees of its command, in every condition",
+            "; ".join(f"{c}: {conditions[c]['final_heading_deg']}" for c in CONDITIONS),
+            all(e <= REACHED_WITHIN_DEG for c in CONDITIONS for e in errors[c]),
+        )
+    ]
+    base = conditions["none"]["reach_time_s"]
+    for c in ("visual", "proprio"):
+        times = conditions[c]["reach_time_s"]
+        pairs = list(zip(times[1:], base[1:]))  # the first heading is the start: nothing to reach
+        out.append(
+            Finding(
+                NAME,
+                f"with a {data['delay_steps']}-step {c} delay each new heading is reached later",
+                "mean time to settle within 3 degrees after each change, delayed > no delay, for 15, 30 and 50 degrees",
+                ", ".join(f"{h:g}°: {_s(a)} vs {_s(b)} s" for h, (a, b) in zip(headings[1:], pairs)),
+                all(a is not None and b is not None and a > b for a, b in pairs),
+            )
+        )
+    return out
+
+
+def _s(t: float | None) -> str:
+    return "never" if t is None else f"{t:.2f}"
+
+
+def figure(data: dict, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    colours = {"none": "k", "visual": "tab:blue", "proprio": "tab:orange"}
+    fig, (traces, bars) = plt.subplots(1, 2, figsize=(13, 4.8), gridspec_kw={"width_ratios": [2, 1]})
+    for c in CONDITIONS:
+        example = data["conditions"][c]["example"]
+        label = "no delay" if c == "none" else f"{c} delay ({data['delay_steps']} steps)"
+        traces.plot(example["t"], example["heading_deg"], color=colours[c], lw=1.3, label=label)
+    example = data["conditions"]["none"]["example"]
+    traces.plot(example["t"], example["command_deg"], color="0.6", ls="--", lw=1, label="command")
+    traces.set_xlabel("time (s)")
+    traces.set_ylabel("heading (deg)")
+    traces.set_title("Heading with tuned cues (one trial)")
+    traces.grid(alpha=0.3)
+    traces.legend(fontsize=8)
+    x = np.arange(len(data["headings_deg"]) - 1)
+    for k, c in enumerate(CONDITIONS):
+        values = [np.nan if v is None else v for v in data["conditions"][c]["reach_time_s"][1:]]
+        bars.bar(x + (k - 1) * 0.27, values, 0.27, color=colours[c], label=c)
+    bars.set_xticks(x, [f"{h:g}°" for h in data["headings_deg"][1:]])
+    bars.set_ylabel(f"mean time to settle within 3° (s), {data['trials']} trials")
+    bars.set_title("Reaching each new heading")
+    bars.legend(fontsize=8)
+    bars.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
