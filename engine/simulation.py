@@ -10,7 +10,7 @@ Each fixed time step (``dt``, 20 ms by default):
 3. the delayed samples become the visual and proprioceptive inputs of the field, which takes one
    Euler step;
 4. at every integration-window boundary the field's peak is read out as the motor decision, held
-   until the next boundary;
+   until the next boundary; a boundary without a peak starts a search (engine/search.py);
 5. the heading dynamics turn the decision (attractor) and the delayed obstacle readings
    (repellers, braking) into wheel speeds; the physics world advances one step.
 
@@ -259,14 +259,18 @@ class Simulation:
         if self.reached_at is not None and cfg.stop_at_target:
             self.command = HeadingController.stop()
         else:
+            # no decision at the last window boundary (none yet before the first): search
             scan_rate = None
-            if visual is None:
-                scan_rate = self.search.turn_rate(cfg.dt, heading_deg)
+            estimate = self.odometry.pose
+            self.search.visit(estimate.x, estimate.y)
+            if self.decision_deg is None and self._steps >= self._window_steps:
+                seen = None if visual is None else visual.target_deg
+                scan_rate = self.search.turn_rate(cfg.dt, estimate.x, estimate.y, heading_deg, seen)
             else:
                 self.search.stop()
             attractor = self.decision_deg
             if attractor is None and self.search.active:
-                attractor = heading_deg  # exploring without a peak yet: straight on
+                attractor = heading_deg  # exploring: straight on
             self.command = self.controller.command(heading_deg, attractor, proprio, scan_rate=scan_rate)
         world.set_wheel_speeds(self.command.left, self.command.right)
         world.step()
@@ -304,6 +308,10 @@ class Simulation:
     def set_window(self, window_s: float) -> None:
         self.config = replace(self.config, window_s=window_s)
         self._window_steps = max(1, int(round(window_s / self.config.dt)))
+
+    def set_cues(self, cues: CueModel) -> None:
+        """Change the cues' amplitudes and widths while running (used from the next step)."""
+        self.config = replace(self.config, cues=cues)
 
     def mark_cue_onset(self) -> None:
         """Restart the response-time clock (e.g. after the target moved)."""

@@ -18,6 +18,13 @@ from engine.experiments.findings import Finding
 from engine.simulation import SimConfig
 
 NAME = "grasp-targets"
+NOTES = (
+    "The objects' distances set the cue weights (CueModel.amplitudes): within reach the proprioceptive cue "
+    "alone forms the output, vision alone cannot; far away the reverse. So the delay of the dominant cue adds "
+    "itself to the response time and the other cue's delay adds next to nothing: the curves are a step, not a "
+    "slope. The robot stands turned to the object (it is 'in front at the moment of grasping'), so both cues "
+    "point the same way; the field runs without the physics world, which plays no part before the first output."
+)
 DELAYS_S = [0.5, 0.7, 1.0, 1.2]
 # (name, distance m, bearing deg): the robot at the origin, 0 degrees = +x; proximal first
 TARGETS = [("proximal", 0.08, 20.0), ("middle", 0.30, 50.0), ("distal", 0.90, 80.0)]

@@ -15,6 +15,13 @@ from engine.experiments.findings import Finding
 from engine.simulation import SimConfig
 
 NAME = "response-time"
+NOTES = (
+    "With the proprioceptive cue delayed, the response time rises only until vision alone has formed the "
+    "output (0.10 s, against 0.06 s with both cues); beyond that the delay no longer matters and the curve is "
+    "flat. 'Grows' holds in the weak sense checked (never falls, ends higher). Far away the proprioceptive cue "
+    "is too weak to form an output alone, so with vision delayed the response waits for vision: the added time "
+    "equals the delay."
+)
 DELAYS_S = [round(0.1 * i, 1) for i in range(13)]  # 0 ... 1.2 s
 DISTANCE_M = 1.0
 DIRECTION_DEG = 60.0

@@ -24,6 +24,11 @@ from engine.experiments.trials import run_trials, trial_seeds
 from engine.simulation import SimConfig
 
 NAME = "tuned-heading"
+NOTES = (
+    "A 15-step delay is 0.3 s here (dt = 20 ms), shorter than the 0.5 s integration window, so its effect on "
+    "when a new heading is reached depends on where in the window the target moves; the target moves at a "
+    "random moment within the window and the reach times are means over the trials."
+)
 HEADINGS_DEG = [0.0, 15.0, 30.0, 50.0]
 DELAY_STEPS = 15
 HOLD_S = 4.0

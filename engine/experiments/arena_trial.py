@@ -1,0 +1,60 @@
+"""One closed-loop trial in an arena: run to the target or the time limit and sum it up.
+
+Shared by the validation (Figs. 6-7) and obstacle (Fig. 8) experiments.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from engine.scene import Scene
+from engine.simulation import SimConfig, Simulation
+
+INITIAL_PERIOD_S = 2.0  # "initial heading error": mean over the first two seconds
+PATH_SAMPLE_S = 0.1  # resolution of the path kept for figures
+
+
+def arena_trial(config: SimConfig, scene: Scene, seed: int) -> dict:
+    sim = Simulation(config, scene)
+    sim.reset(seed=seed)
+    while True:
+        _, _, terminated, truncated, _ = sim.step()
+        if terminated or truncated:
+            break
+    arrays = sim.trace.arrays()
+    t, pose = arrays["t"], arrays["pose"]
+    target = scene.targets[0]
+    direction = np.arctan2(target.y - pose[:, 1], target.x - pose[:, 0])
+    error = np.degrees(np.abs((pose[:, 2] - direction + np.pi) % (2 * np.pi) - np.pi))
+    early = t <= INITIAL_PERIOD_S
+    every = max(1, int(round(PATH_SAMPLE_S / config.dt)))
+    return {
+        "seed": seed,
+        "reached": sim.reached_at is not None,
+        "time_s": sim.reached_at,
+        "collisions": sim.world.bumps,
+        "path_m": round(float(np.sum(np.hypot(*np.diff(pose[:, :2], axis=0).T))), 4),
+        "initial_heading_error_deg": round(float(error[early].mean()), 3),
+        "path": np.round(pose[::every, :2], 3).tolist(),
+    }
+
+
+def summarise(trials: list[dict]) -> dict:
+    """Rates and means over trials (times and paths over the trials that reached the target)."""
+    reached = [r for r in trials if r["reached"]]
+    return {
+        "trials": len(trials),
+        "reach_rate": round(sum(r["reached"] for r in trials) / len(trials), 4),
+        "success_rate": round(sum(r["reached"] and r["collisions"] == 0 for r in trials) / len(trials), 4),
+        "collision_rate": round(sum(r["collisions"] > 0 for r in trials) / len(trials), 4),
+        "mean_time_s": round(float(np.mean([r["time_s"] for r in reached])), 3) if reached else None,
+        "mean_path_m": round(float(np.mean([r["path_m"] for r in reached])), 4) if reached else None,
+        "initial_heading_error_deg": round(float(np.mean([r["initial_heading_error_deg"] for r in trials])), 3),
+    }
+
+
+def point_on(direction_deg: float, distance_m: float, origin: tuple[float, float] = (0.0, 0.0)) -> tuple[float, float]:
+    angle = math.radians(direction_deg)
+    return origin[0] + distance_m * math.cos(angle), origin[1] + distance_m * math.sin(angle)

@@ -1,0 +1,148 @@
+"""The paper's six findings, checked as data on reduced trials and three seeds.
+
+Each experiment's `findings` turns its JSON data into verdicts; these tests assert the verdicts
+and, independently, the shape of the JSON the issue specifies. They run the same code as
+`bindbot experiment`, only with fewer trials.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from engine.experiments.registry import NAMES, experiment
+
+ROOT = Path(__file__).resolve().parent.parent
+SEEDS = [1, 2, 3]
+# fewer trials than the defaults, but as many as each finding's claim needs (N >= 20 where the
+# issue asks for it)
+REDUCED_TRIALS = {"response-time": 1, "grasp-targets": 1, "heading-steps": 4, "tuned-heading": 12, "validation": 20, "obstacle": 20}
+
+
+@pytest.fixture(scope="module", params=SEEDS, ids=[f"seed{s}" for s in SEEDS])
+def results(request):
+    return {name: experiment(name).run(trials=REDUCED_TRIALS[name], seed=request.param) for name in NAMES}
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_findings_hold(results, name):
+    found = experiment(name).findings(results[name])
+    assert found
+    failed = [f"{f.claim}: {f.measured}" for f in found if not f.reproduced]
+    assert not failed, failed
+
+
+def test_response_time_json(results):
+    data = results["response-time"]
+    assert data["delays_s"] == pytest.approx([0.1 * i for i in range(13)])
+    assert len(data["visual"]) == len(data["proprio"]) == 13
+    assert data["visual"][0] == data["proprio"][0]  # no delay is the same condition
+    # vision is the cue the decision waits for far away: its delay adds about itself
+    assert data["visual"][-1] - data["visual"][0] == pytest.approx(1.2, abs=0.1)
+
+
+def test_grasp_targets_json(results):
+    data = results["grasp-targets"]
+    assert data["delays_s"] == [0.5, 0.7, 1.0, 1.2]
+    targets = data["targets"]
+    assert len(targets) == 3
+    distances = [t["distance_m"] for t in targets]
+    assert distances == sorted(distances)  # the first the most proximal
+    for t in targets:
+        assert set(t) >= {"name", "distance_m", "bearing_deg", "no_delay", "visual", "proprio"}
+        assert len(t["visual"]) == len(t["proprio"]) == 4
+        assert all(v >= t["no_delay"] for v in t["visual"] + t["proprio"])
+
+
+def test_heading_steps_json(results):
+    data = results["heading-steps"]
+    assert [s["headings_deg"] for s in data["sequences"]] == [[5, 15, 25], [15, 30, 50]]
+    for sequence in data["sequences"]:
+        assert sequence["delay_s"] > 0
+        for c in ("none", "visual", "proprio"):
+            condition = sequence["conditions"][c]
+            assert len(condition["final_heading_deg"]) == 3
+            assert condition["heading_error_deg_s"] > 0
+
+
+def test_tuned_heading_json(results):
+    data = results["tuned-heading"]
+    assert data["headings_deg"] == [0, 15, 30, 50] and data["delay_steps"] == 15
+    for c in ("none", "visual", "proprio"):
+        assert len(data["conditions"][c]["final_heading_deg"]) == 4
+        assert len(data["conditions"][c]["reach_time_s"]) == 4
+
+
+def test_validation_json(results):
+    data = results["validation"]
+    assert data["targets_deg"] == [30, 60, 135, 165] and data["trials"] == 20
+    for r in data["results"]:
+        assert set(r) >= {"target_deg", "success_rate", "collision_rate", "mean_time_s"}
+        assert 0 <= r["success_rate"] <= 1 and 0 <= r["collision_rate"] <= 1
+
+
+def test_obstacle_json(results):
+    data = results["obstacle"]
+    assert data["trials"] == 20
+    for c in ("none", "visual", "proprio"):
+        assert set(data["conditions"][c]) >= {"reach_rate", "collision_rate", "mean_path_m", "mean_time_s", "initial_heading_error_deg"}
+
+
+def test_noisy_trials_differ_between_seeds_and_repeat_within_one():
+    a = experiment("obstacle").run(trials=3, seed=5)
+    b = experiment("obstacle").run(trials=3, seed=5)
+    c = experiment("obstacle").run(trials=3, seed=6)
+    paths = lambda data: [run["path"] for run in data["conditions"]["none"]["runs"]]  # noqa: E731
+    assert paths(a) == paths(b)
+    assert paths(a) != paths(c)
+    assert len({json.dumps(p) for p in paths(a)}) == 3  # trials differ from one another
+
+
+def test_parallel_and_serial_trials_agree():
+    from engine.experiments import obstacle
+    from engine.experiments.trials import run_trials, trial_seeds
+
+    jobs = [("proprio", s) for s in trial_seeds(9, 4)]
+    assert run_trials(obstacle._trial, jobs, workers=1) == run_trials(obstacle._trial, jobs, workers=2)
+
+
+def bindbot(*args: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, env=env, timeout=600)
+
+
+def test_cli_all_writes_data_figures_and_a_report_computed_from_data(tmp_path):
+    # two trials: too few for the findings that ask for N >= 20, so the report must say so
+    result = bindbot("experiment", "all", "--out", str(tmp_path), "--trials", "2", "--seed", "4")
+    assert result.returncode == 0, result.stderr
+    for name in NAMES:
+        data = json.loads((tmp_path / f"{name}.json").read_text())
+        assert data["findings"]
+        assert (tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
+    report = (tmp_path / "report.md").read_text()
+    rows = [line for line in report.splitlines() if line.startswith("| ") and not line.startswith("| experiment")]
+    every = [f for name in NAMES for f in json.loads((tmp_path / f"{name}.json").read_text())["findings"]]
+    assert len(rows) == len(every)
+    for row, finding in zip(rows, every):  # each row states the verdict its JSON holds
+        assert row.endswith("| reproduced |") == finding["reproduced"]
+    validation = json.loads((tmp_path / "validation.json").read_text())
+    assert not validation["findings"][0]["reproduced"]  # 2 trials < 20: the claim needs N >= 20
+    assert f"{sum(f['reproduced'] for f in every)} of {len(every)} findings reproduced" in report
+
+
+@pytest.mark.parametrize(
+    "args, named",
+    [
+        (["experiment", "nonsense", "--out", "x"], "NAME"),
+        (["experiment", "obstacle", "--out", "x", "--trials", "0"], "--trials"),
+        (["experiment", "obstacle", "--out", "x", "--seed", "-1"], "--seed"),
+    ],
+)
+def test_cli_bad_arguments(tmp_path, args, named):
+    result = bindbot(*[a if a != "x" else str(tmp_path / "x") for a in args])
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+    assert named in result.stderr or "invalid choice" in result.stderr
+    assert not (tmp_path / "x").exists()
