@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from engine.controller import ControllerParams, HeadingController, WheelCommand
+from engine.controller import ControllerParams, HeadingController
 from engine.cues import CueModel, ProprioSample, VisualSample
 from engine.delay_line import MAX_DELAY_S, DelayLine
 from engine.field import Field

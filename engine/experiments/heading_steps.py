@@ -9,8 +9,6 @@ a proprioceptive delay disturbs the new heading less than a visual one (a smalle
 
 from __future__ import annotations
 
-import math
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
