@@ -1,0 +1,344 @@
+"""Levels: an arena, the robot's start, targets and obstacles, a goal and a time limit.
+
+A level is JSON (schema: ``game/data/level.schema.json``); the built-ins, in
+``game/data/levels/``, mirror the paper's figures:
+
+* ``free-play``: an empty arena, the child places everything;
+* ``reach-the-star``: one star in plain view;
+* ``around-the-block`` (Fig. 8): one block between the start and a star at the upper right;
+* ``hidden-treasure`` (Fig. 6): a star hidden behind several blocks; the robot has to search;
+* ``three-toys`` (Fig. 3): three toys at different distances and bearings, collected one by one.
+
+Every item lies wholly inside the arena and off the robot's start; a target may not sit inside
+an obstacle; counts are bounded. :class:`Layout` applies the same rules to items placed, moved
+and removed during play.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from functools import cache
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import ConfigDict, Field, model_validator
+
+from engine.robot import EPuckParams
+from engine.scene import Box, Circle, Scene, Start, Target
+from game.profiles import Name
+from game.validation import GameError, Strict, bounded, validate
+
+DATA_DIR = Path(__file__).resolve().parent / "data"
+LEVELS_DIR = DATA_DIR / "levels"
+
+MAX_TARGETS = 5
+MAX_OBSTACLES = 30
+ROBOT_RADIUS_M = EPuckParams().body_radius
+# Space kept free around the robot when something is placed: a centimetre, so an item never
+# starts in contact (a contact at t = 0 would count as a bump the child did not cause).
+CLEARANCE_M = 0.01
+
+Coordinate = bounded(-10.0, 10.0, "m")
+
+
+class TargetItem(Strict):
+    kind: Literal["target"]
+    x: Coordinate
+    y: Coordinate
+    radius: bounded(0.01, 0.1, "m") = 0.03
+
+
+class BoxItem(Strict):
+    kind: Literal["box"]
+    x: Coordinate
+    y: Coordinate
+    width: bounded(0.01, 1.0, "m") = 0.06
+    height: bounded(0.01, 1.0, "m") = 0.06
+    angle_deg: bounded(-360.0, 360.0, "deg") = 0.0
+
+
+class CircleItem(Strict):
+    kind: Literal["circle"]
+    x: Coordinate
+    y: Coordinate
+    radius: bounded(0.01, 0.5, "m") = 0.04
+
+
+Item = Annotated[Union[TargetItem, BoxItem, CircleItem], Field(discriminator="kind")]
+AnyItem = TargetItem | BoxItem | CircleItem
+
+
+class Arena(Strict):
+    xmin: Coordinate
+    ymin: Coordinate
+    xmax: Coordinate
+    ymax: Coordinate
+
+    @model_validator(mode="after")
+    def _check_size(self) -> Arena:
+        for axis, lo, hi in (("x", self.xmin, self.xmax), ("y", self.ymin, self.ymax)):
+            if not 0.3 <= hi - lo <= 5.0:
+                raise ValueError(
+                    f"{axis}max - {axis}min: the arena must be 0.3..5 m across, got {hi - lo:g} m"
+                )
+        return self
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        return (self.xmin, self.ymin, self.xmax, self.ymax)
+
+    def describe(self) -> str:
+        return f"x {self.xmin:g}..{self.xmax:g}, y {self.ymin:g}..{self.ymax:g}"
+
+
+class StartPose(Strict):
+    x: Coordinate = 0.0
+    y: Coordinate = 0.0
+    heading_deg: bounded(-360.0, 360.0, "deg") = 0.0
+
+
+class Level(Strict):
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+    schema_ref: str | None = Field(
+        None, alias="$schema", description="optional, for editors: the schema's path"
+    )
+    name: Name
+    title: Annotated[str, Field(max_length=80)] = ""
+    description: Annotated[str, Field(max_length=1000)] = ""
+    arena: Arena
+    start: StartPose = StartPose()
+    items: Annotated[list[Item], Field(max_length=MAX_TARGETS + MAX_OBSTACLES)] = []
+    goal: Literal["any", "all"] = Field("any", description="reach any one target, or collect all of them")
+    time_limit_s: bounded(1.0, 600.0, "s") = 60.0
+    star_time_s: bounded(0.5, 600.0, "s") | None = Field(
+        None, description="reach the goal within this for the 'quick' star; default half the time limit"
+    )
+
+    @model_validator(mode="after")
+    def _check_layout(self) -> Level:
+        Layout(self)  # raises ValueError naming the item
+        if self.star_time_s is not None and self.star_time_s > self.time_limit_s:
+            raise ValueError(
+                f"star_time_s: must not exceed time_limit_s ({self.time_limit_s:g} s), got {self.star_time_s:g}"
+            )
+        return self
+
+    @property
+    def quick_time_s(self) -> float:
+        return self.star_time_s if self.star_time_s is not None else self.time_limit_s / 2
+
+    def to_json(self) -> dict[str, Any]:
+        return self.model_dump(mode="json", by_alias=True, exclude={"schema_ref"})
+
+
+class LayoutError(GameError):
+    """An item that may not go where it was asked to."""
+
+
+def _box_corners(item: BoxItem) -> list[tuple[float, float]]:
+    c, s = math.cos(math.radians(item.angle_deg)), math.sin(math.radians(item.angle_deg))
+    hw, hh = item.width / 2, item.height / 2
+    return [
+        (item.x + c * dx - s * dy, item.y + s * dx + c * dy)
+        for dx, dy in ((-hw, -hh), (hw, -hh), (hw, hh), (-hw, hh))
+    ]
+
+
+def distance_to(item: AnyItem, x: float, y: float) -> float:
+    """Distance from (x, y) to the item's outline; <= 0 inside it."""
+    if isinstance(item, BoxItem):
+        a = math.radians(item.angle_deg)
+        dx, dy = x - item.x, y - item.y
+        # the point in the box's own frame
+        lx, ly = dx * math.cos(a) + dy * math.sin(a), -dx * math.sin(a) + dy * math.cos(a)
+        ox, oy = abs(lx) - item.width / 2, abs(ly) - item.height / 2
+        if ox <= 0 and oy <= 0:
+            return max(ox, oy)
+        return math.hypot(max(ox, 0.0), max(oy, 0.0))
+    return math.hypot(x - item.x, y - item.y) - item.radius
+
+
+def describe_item(item: AnyItem) -> str:
+    if isinstance(item, BoxItem):
+        return f"box at ({item.x:g}, {item.y:g}), {item.width:g} x {item.height:g} m"
+    return f"{item.kind} at ({item.x:g}, {item.y:g}), radius {item.radius:g} m"
+
+
+def _inside_arena(item: AnyItem, arena: Arena) -> bool:
+    if isinstance(item, BoxItem):
+        points = _box_corners(item)
+    else:
+        r = item.radius
+        points = [(item.x - r, item.y - r), (item.x + r, item.y + r)]
+    return all(arena.xmin <= px <= arena.xmax and arena.ymin <= py <= arena.ymax for px, py in points)
+
+
+class Layout:
+    """The items of a level as play changes them, with the level's rules.
+
+    Items are numbered from 1 in the level's order; placed items continue the count (ids are
+    never reused, so a script or a replay can name them).
+    """
+
+    def __init__(self, level: Level) -> None:
+        self.arena = level.arena
+        self.start = level.start
+        self.items: dict[int, AnyItem] = {}
+        self.next_id = 1
+        start = level.start
+        r = ROBOT_RADIUS_M
+        if not (
+            self.arena.xmin + r < start.x < self.arena.xmax - r
+            and self.arena.ymin + r < start.y < self.arena.ymax - r
+        ):
+            raise LayoutError(
+                f"start: the robot at ({start.x:g}, {start.y:g}) must lie wholly inside the arena ({self.arena.describe()})"
+            )
+        for index, item in enumerate(level.items):
+            try:
+                self.place(item)
+            except LayoutError as error:
+                raise LayoutError(f"items[{index}]: {error}") from None
+
+    def copy(self) -> Layout:
+        other = Layout.__new__(Layout)
+        other.arena, other.start, other.items, other.next_id = (
+            self.arena,
+            self.start,
+            dict(self.items),
+            self.next_id,
+        )
+        return other
+
+    def counts(self) -> tuple[int, int]:
+        targets = sum(1 for item in self.items.values() if item.kind == "target")
+        return targets, len(self.items) - targets
+
+    def check(
+        self, item: AnyItem, robot_xy: tuple[float, float] | None = None, replacing: int | None = None
+    ) -> None:
+        """Raise LayoutError if ``item`` may not be where it is (``replacing``: the id it moves)."""
+        if not _inside_arena(item, self.arena):
+            raise LayoutError(f"{describe_item(item)} reaches outside the arena ({self.arena.describe()})")
+        robots = [("the robot's start", self.start.x, self.start.y)]
+        if robot_xy is not None:
+            robots.append(("the robot", robot_xy[0], robot_xy[1]))
+        for what, rx, ry in robots:
+            if distance_to(item, rx, ry) < ROBOT_RADIUS_M + CLEARANCE_M:
+                raise LayoutError(
+                    f"{describe_item(item)} is on {what} at ({rx:.3g}, {ry:.3g}); keep it {ROBOT_RADIUS_M + CLEARANCE_M:g} m away"
+                )
+        others = [(i, other) for i, other in self.items.items() if i != replacing]
+        if item.kind == "target":
+            for i, other in others:
+                if other.kind != "target" and distance_to(other, item.x, item.y) <= 0:
+                    raise LayoutError(
+                        f"{describe_item(item)} lies inside item {i} ({other.kind}); the robot could never reach it"
+                    )
+        else:
+            for i, other in others:
+                if other.kind == "target" and distance_to(item, other.x, other.y) <= 0:
+                    raise LayoutError(
+                        f"{describe_item(item)} would cover target {i}; the robot could never reach it"
+                    )
+        targets, obstacles = self.counts()
+        if replacing is None:
+            if item.kind == "target" and targets >= MAX_TARGETS:
+                raise LayoutError(f"at most {MAX_TARGETS} targets fit in a level")
+            if item.kind != "target" and obstacles >= MAX_OBSTACLES:
+                raise LayoutError(f"at most {MAX_OBSTACLES} obstacles fit in a level")
+
+    def place(self, item: AnyItem, robot_xy: tuple[float, float] | None = None) -> int:
+        self.check(item, robot_xy)
+        item_id = self.next_id
+        self.items[item_id] = item
+        self.next_id += 1
+        return item_id
+
+    def get(self, item_id: int) -> AnyItem:
+        try:
+            return self.items[item_id]
+        except KeyError:
+            known = ", ".join(str(i) for i in self.items) or "none"
+            raise LayoutError(f"no item {item_id} (items now: {known})") from None
+
+    def moved(self, item_id: int, x: float, y: float, angle_deg: float | None = None) -> AnyItem:
+        """The item as it would be after the move (validated, not yet applied)."""
+        update: dict[str, Any] = {"x": x, "y": y}
+        item = self.get(item_id)
+        if angle_deg is not None:
+            if not isinstance(item, BoxItem):
+                raise LayoutError(f"item {item_id} is a {item.kind}; only boxes turn (angle_deg)")
+            update["angle_deg"] = angle_deg
+        return type(item).model_validate({**item.model_dump(), **update})
+
+    def move(
+        self,
+        item_id: int,
+        x: float,
+        y: float,
+        angle_deg: float | None = None,
+        robot_xy: tuple[float, float] | None = None,
+    ) -> AnyItem:
+        item = self.moved(item_id, x, y, angle_deg)
+        self.check(item, robot_xy, replacing=item_id)
+        self.items[item_id] = item
+        return item
+
+    def remove(self, item_id: int) -> AnyItem:
+        item = self.get(item_id)
+        del self.items[item_id]
+        return item
+
+    def scene(self, exclude: set[int] = frozenset()) -> Scene:
+        """The engine's description of this layout (for drawing)."""
+        items = [item for i, item in self.items.items() if i not in exclude]
+        return Scene(
+            bounds=self.arena.bounds,
+            start=Start(self.start.x, self.start.y, self.start.heading_deg),
+            targets=tuple(Target(i.x, i.y, i.radius) for i in items if isinstance(i, TargetItem)),
+            boxes=tuple(
+                Box(i.x, i.y, i.width, i.height, i.angle_deg) for i in items if isinstance(i, BoxItem)
+            ),
+            circles=tuple(Circle(i.x, i.y, i.radius) for i in items if isinstance(i, CircleItem)),
+        )
+
+
+def item_json(item_id: int, item: AnyItem) -> dict[str, Any]:
+    return {"id": item_id, **item.model_dump(mode="json")}
+
+
+# ---------------------------------------------------------------------------------- loading
+@cache
+def builtin_levels() -> dict[str, Level]:
+    """The built-in levels by name (read once from game/data/levels/)."""
+    levels = {}
+    for path in sorted(LEVELS_DIR.glob("*.json")):
+        level = parse_level(json.loads(path.read_text(encoding="utf-8")), root=path.name)
+        levels[level.name] = level
+    return levels
+
+
+BUILTIN_ORDER = ("free-play", "reach-the-star", "around-the-block", "hidden-treasure", "three-toys")
+
+
+def builtin_level(name: str) -> Level:
+    levels = builtin_levels()
+    try:
+        return levels[name]
+    except KeyError:
+        raise GameError(f"level: unknown level {name!r} (built-ins: {', '.join(BUILTIN_ORDER)})") from None
+
+
+def parse_level(data: Any, root: str = "level") -> Level:
+    """A built-in level's name or a level as a JSON object; errors are one-line GameErrors."""
+    if isinstance(data, Level):
+        return data
+    if isinstance(data, str):
+        try:
+            return builtin_level(data)
+        except GameError as error:
+            raise GameError(str(error).replace("level:", f"{root}:", 1)) from None
+    return validate(Level, data, root)

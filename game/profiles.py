@@ -1,0 +1,208 @@
+"""Integration profiles: how the robot's two cues are timed and shaped.
+
+A profile is what a therapist chooses or tunes: each cue's delay, the integration window, the
+cues' amplitudes and widths, and sensor noise. The built-ins follow the paper's Fig. 8:
+
+* ``typical``: both cues on time;
+* ``visual-delayed``: the visual cue arrives 1 s late, so the robot relies on the proximal,
+  proprioceptive cue (the paper's model of autistic integration): it sets off before it sees
+  the star, still avoids the block, and reaches later;
+* ``proprio-delayed``: the proprioceptive cue (heading, obstacle-free space) arrives 1 s late,
+  so near obstacles are noticed too late and bumped ("clumsy").
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import Field, field_validator
+
+from engine.cues import CueModel, CueParams
+from engine.simulation import SensorNoise, SimConfig
+from game.validation import GameError, Strict, bounded, validate
+
+NAME_PATTERN = r"^[a-z0-9][a-z0-9-]{0,39}$"
+Name = Annotated[str, Field(pattern=NAME_PATTERN, strict=True)]
+
+# Defaults come from the engine, so a profile with no settings is exactly the engine's model.
+_CUES = CueModel()
+_NOISE = SensorNoise()
+
+Delay = bounded(0.0, 3.0, "s")
+Window = bounded(0.05, 2.0, "s")
+Amplitude = bounded(0.5, 20.0)
+Width = bounded(2.0, 90.0, "deg")
+Probability = bounded(0.0, 0.5)
+
+
+class VisualCue(Strict):
+    """``amplitude`` is the cue's strength for a distant target, ``near_amplitude`` for one within
+    reach (the engine blends the two by the target's distance); ``width_deg`` its imprecision."""
+
+    amplitude: Amplitude = _CUES.visual.amplitude
+    near_amplitude: Amplitude = _CUES.near_visual_amplitude
+    width_deg: Width = _CUES.visual.width_deg
+
+
+class ProprioCue(Strict):
+    amplitude: Amplitude = _CUES.proprio.amplitude
+    near_amplitude: Amplitude = _CUES.near_proprio_amplitude
+    width_deg: Width = _CUES.proprio.width_deg
+
+
+class Noise(Strict):
+    """Sensor and motor noise (the engine's SensorNoise). ``"on"`` / ``"off"`` are shorthands
+    for the engine's defaults / no noise at all."""
+
+    ir_noise_sd: bounded(0.0, 200.0) = _NOISE.ir_noise_sd
+    ir_failure_prob: Probability = _NOISE.ir_failure_prob
+    camera_failure_prob: Probability = _NOISE.camera_failure_prob
+    camera_bearing_sd_deg: bounded(0.0, 20.0, "deg") = _NOISE.camera_bearing_sd_deg
+    camera_distance_sd: Probability = _NOISE.camera_distance_sd
+    motor_noise: Probability = _NOISE.motor_noise
+
+    def engine(self) -> SensorNoise:
+        return replace(SensorNoise(), **self.model_dump())
+
+
+def _expand_noise(value: Any) -> Any:
+    if value == "on":
+        return {}
+    if value == "off":
+        return {name: 0.0 for name in Noise.model_fields}
+    return value
+
+
+class Profile(Strict):
+    """One integration profile. Every field has the engine's default except the name."""
+
+    name: Name = "custom"
+    title: Annotated[str, Field(max_length=80)] = ""
+    visual_delay_s: Delay = 0.0
+    proprio_delay_s: Delay = 0.0
+    window_s: Window = 0.5
+    visual_cue: VisualCue = VisualCue()
+    proprio_cue: ProprioCue = ProprioCue()
+    noise: Noise = Noise()
+
+    @field_validator("noise", mode="before")
+    @classmethod
+    def _noise_shorthand(cls, value: Any) -> Any:
+        return _expand_noise(value)
+
+    def cues(self) -> CueModel:
+        return replace(
+            _CUES,
+            visual=CueParams(self.visual_cue.amplitude, self.visual_cue.width_deg),
+            proprio=CueParams(self.proprio_cue.amplitude, self.proprio_cue.width_deg),
+            near_visual_amplitude=self.visual_cue.near_amplitude,
+            near_proprio_amplitude=self.proprio_cue.near_amplitude,
+        )
+
+    def sim_config(self, duration_s: float) -> SimConfig:
+        """The engine's configuration for this profile. The game decides itself when a target
+        counts as reached (it may collect several), so the engine never stops on its own."""
+        return SimConfig(
+            visual_delay_s=self.visual_delay_s,
+            proprio_delay_s=self.proprio_delay_s,
+            window_s=self.window_s,
+            duration_s=duration_s,
+            cues=self.cues(),
+            noise=self.noise.engine(),
+            stop_at_target=False,
+        )
+
+
+class _PartialCue(Strict):
+    amplitude: Amplitude | None = None
+    near_amplitude: Amplitude | None = None
+    width_deg: Width | None = None
+
+
+class _PartialNoise(Strict):
+    ir_noise_sd: bounded(0.0, 200.0) | None = None
+    ir_failure_prob: Probability | None = None
+    camera_failure_prob: Probability | None = None
+    camera_bearing_sd_deg: bounded(0.0, 20.0, "deg") | None = None
+    camera_distance_sd: Probability | None = None
+    motor_noise: Probability | None = None
+
+
+class Tune(Strict):
+    """A live change of some of the current profile's settings (the others stay)."""
+
+    visual_delay_s: Delay | None = None
+    proprio_delay_s: Delay | None = None
+    window_s: Window | None = None
+    visual_cue: _PartialCue | None = None
+    proprio_cue: _PartialCue | None = None
+    noise: _PartialNoise | None = None
+
+    @field_validator("noise", mode="before")
+    @classmethod
+    def _noise_shorthand(cls, value: Any) -> Any:
+        # "on" restores every default; a partial object changes only what it names
+        return (
+            {name: getattr(_NOISE, name) for name in Noise.model_fields}
+            if value == "on"
+            else _expand_noise(value)
+        )
+
+    def apply_to(self, profile: Profile) -> Profile:
+        """The profile with these changes; the result is validated as a whole."""
+        merged = profile.model_dump()
+        for key, value in self.model_dump(exclude_none=True).items():
+            if isinstance(value, dict):
+                merged[key] = {**merged[key], **value}
+            else:
+                merged[key] = value
+        return Profile.model_validate(merged)
+
+
+BUILTIN_PROFILES: dict[str, Profile] = {
+    profile.name: profile
+    for profile in (
+        Profile(name="typical", title="Typical: both cues on time"),
+        Profile(
+            name="visual-delayed",
+            title="Late vision (relies on the proximal, proprioceptive cue)",
+            visual_delay_s=1.0,
+        ),
+        Profile(
+            name="proprio-delayed",
+            title="Late proprioception (clumsy with near obstacles)",
+            proprio_delay_s=1.0,
+        ),
+    )
+}
+
+
+BUILTIN_NAMES = ("typical", "visual-delayed", "proprio-delayed")
+# a built-in's name or a whole profile, as scripts and commands give it
+ProfileRef = Union[Literal[BUILTIN_NAMES], Profile]
+
+
+def resolve_profile(ref: str | Profile) -> Profile:
+    return ref if isinstance(ref, Profile) else builtin_profile(ref)
+
+
+def builtin_profile(name: str) -> Profile:
+    try:
+        return BUILTIN_PROFILES[name]
+    except KeyError:
+        raise GameError(
+            f"profile: unknown profile {name!r} (built-ins: {', '.join(BUILTIN_PROFILES)})"
+        ) from None
+
+
+def parse_profile(data: Any, root: str = "profile") -> Profile:
+    """A built-in profile's name or a profile as a JSON object; errors are one-line GameErrors."""
+    if isinstance(data, Profile):
+        return data
+    if isinstance(data, str):
+        try:
+            return builtin_profile(data)
+        except GameError as error:
+            raise GameError(str(error).replace("profile:", f"{root}:", 1)) from None
+    return validate(Profile, data, root)

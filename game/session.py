@@ -1,0 +1,585 @@
+"""A play session: one level, one profile, one seed, stepped by an outside loop.
+
+The loop (a test, a script, the web server at 30 frames a second) calls :meth:`PlaySession.step`
+or :meth:`PlaySession.advance` and, between steps, :meth:`PlaySession.apply` with commands
+(see ``game.commands``). :meth:`PlaySession.snapshot` hands out the state as compact JSON.
+
+States: ``ready`` (the robot waits at the start), ``running``, ``stopped`` (halted by "stop";
+"go" resumes), and the end of an attempt: ``reached`` or ``timeout``. "reset" puts the robot
+back at the start as a new attempt; the items stay where the player left them (toys collected
+in a "collect all" level come back).
+
+Time: the session's clock ``t`` advances by ``dt`` on every step whatever the state; the
+engine is stepped only while ``running``, so an attempt's driving time (``run_t``, what the time
+limit and the "quick" star count) stops while the robot waits or is stopped. Every command
+takes effect at the step boundary where it is applied, and every state change is an event
+``{seq, t, type, ...}``; the events caused by a command carry it, so the list of events is also
+the session's exact input (replay runs it again). Events go to the recorder, if any, as they
+happen.
+
+Determinism: attempt 1 uses the session's seed; attempt n a seed derived from (seed, n). The same
+level, profile, seed and commands at the same steps give the same trajectory, float for float.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Literal, Protocol
+
+import numpy as np
+
+from engine.scene import Scene, Start
+from engine.simulation import Simulation
+from game.commands import Command, parse_command
+from game.levels import BoxItem, CircleItem, Layout, LayoutError, Level, TargetItem, item_json
+from game.profiles import Profile
+from game.scoring import Score, best, score_attempt
+from game.validation import GameError
+
+State = Literal["ready", "running", "stopped", "reached", "timeout"]
+Outcome = Literal["reached", "timeout", "stopped"]
+
+TRAIL_SPACING_M = 0.005  # a trail point every 5 mm of travel: ~200 points per metre
+RECENT_EVENTS = 20
+
+
+class SessionClosed(GameError):
+    """The session has ended; it takes no more steps or commands."""
+
+
+class Refused(GameError):
+    """A valid command that cannot be carried out now (a "refused" event; nothing changes)."""
+
+
+class Recorder(Protocol):
+    """Where a session's events go as they happen (``game.store`` keeps them in a database)."""
+
+    def record(self, event: Event) -> None: ...
+
+    def finish(self, summary: dict[str, Any]) -> None: ...
+
+
+@dataclass(frozen=True)
+class Event:
+    seq: int
+    step: int
+    t: float
+    type: str
+    data: dict[str, Any]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"seq": self.seq, "t": self.t, "type": self.type, **self.data}
+
+
+@dataclass
+class Attempt:
+    """One go from the start: until the goal, the time limit, or a reset."""
+
+    number: int
+    seed: int
+    started_step: int | None = None
+    ended_step: int | None = None
+    run_steps: int = 0
+    outcome: Outcome | None = None
+    bumps: int = 0
+    reached: list[dict[str, Any]] = field(default_factory=list)
+    goal_time_s: float | None = None
+    response_time_s: float | None = None
+
+    @property
+    def started(self) -> bool:
+        return self.started_step is not None
+
+    def score(self, level: Level) -> Score:
+        return score_attempt(
+            self.started, self.outcome == "reached", self.bumps, self.goal_time_s, level.quick_time_s
+        )
+
+    def to_json(self, level: Level, dt: float) -> dict[str, Any]:
+        return {
+            "attempt": self.number,
+            "seed": self.seed,
+            "started_t": None if self.started_step is None else round(self.started_step * dt, 6),
+            "ended_t": None if self.ended_step is None else round(self.ended_step * dt, 6),
+            "run_time_s": round(self.run_steps * dt, 6),
+            "outcome": self.outcome,
+            "bumps": self.bumps,
+            "reached": self.reached,
+            "goal_time_s": self.goal_time_s,
+            "response_time_s": self.response_time_s,
+            "stars": self.score(level).stars,
+        }
+
+
+def attempt_seed(seed: int, number: int) -> int:
+    """Attempt 1 runs on the session's seed (so it matches ``bindbot run`` with that seed);
+    later attempts get their own noise, fixed by (seed, number)."""
+    if number == 1:
+        return seed
+    return int(np.random.SeedSequence([seed, number]).generate_state(1)[0])
+
+
+class PlaySession:
+    """See the module's docstring. ``recorder`` receives every event as it happens and the
+    summary when the session closes."""
+
+    def __init__(
+        self, level: Level, profile: Profile, seed: int = 0, recorder: Recorder | None = None
+    ) -> None:
+        self.level = level
+        self.profile = profile
+        self.initial_profile = profile
+        self.seed = seed
+        self.recorder = recorder
+        self.layout = Layout(level)
+        self.dt = profile.sim_config(level.time_limit_s).dt
+        self.events: list[Event] = []
+        self.timeline: list[dict[str, Any]] = []
+        self.attempts: list[Attempt] = []
+        self.closed = False
+        self.state: State = "ready"
+        self._steps = 0
+        # per step of the session: (t, x, y, heading rad), u, decision, attempt number
+        self._rows: list[tuple[float, float, float, float]] = []
+        self._u: list[np.ndarray] = []
+        self._decision: list[float] = []
+        self._attempt_of_row: list[int] = []
+        self._new_attempt()
+        self._record_row()
+
+    # ------------------------------------------------------------------ readouts
+    @property
+    def steps(self) -> int:
+        return self._steps
+
+    @property
+    def t(self) -> float:
+        return self._steps * self.dt
+
+    @property
+    def attempt(self) -> Attempt:
+        return self.attempts[-1]
+
+    @property
+    def run_t(self) -> float:
+        return self.attempt.run_steps * self.dt
+
+    @property
+    def robot_pose(self) -> tuple[float, float, float]:
+        pose = self.sim.world.robot_pose
+        return (pose.x, pose.y, pose.heading)
+
+    def score(self) -> Score:
+        return best([a.score(self.level) for a in self.attempts if a.started])
+
+    def outcome(self) -> Outcome:
+        """How the last attempt that was driven ended (``stopped`` if none was)."""
+        driven = [a for a in self.attempts if a.started]
+        if not driven:
+            return "stopped"
+        return driven[-1].outcome or "stopped"
+
+    # ------------------------------------------------------------------ stepping
+    def step(self) -> list[Event]:
+        """Advance one ``dt``; returns the events of that step."""
+        if self.closed:
+            raise SessionClosed("the session has ended")
+        self._steps += 1
+        first = len(self.events)
+        if self.state == "running":
+            self._drive()
+        self._record_row()
+        return self.events[first:]
+
+    def advance(self, n_steps: int) -> list[Event]:
+        """Advance ``n_steps`` steps (a frame's worth, for a live loop); returns their events."""
+        first = len(self.events)
+        for _ in range(n_steps):
+            self.step()
+        return self.events[first:]
+
+    def _drive(self) -> None:
+        sim, attempt = self.sim, self.attempt
+        _, _, _, truncated, _ = sim.step()
+        attempt.run_steps += 1
+        run_t = round(self.run_t, 6)
+        for event in sim.events[self._engine_events_seen :]:
+            # reaching and the time limit are the game's to decide (collecting, several goals)
+            if event["type"] == "bump":
+                attempt.bumps += 1
+                self._emit("bump", attempt=attempt.number, item=self._item_of(event["item"]), run_t=run_t)
+            elif event["type"] == "output" and attempt.response_time_s is None:
+                attempt.response_time_s = round(event["response_time_s"], 6)
+                self._emit(
+                    "response", attempt=attempt.number, response_time_s=attempt.response_time_s, run_t=run_t
+                )
+        self._engine_events_seen = len(sim.events)
+        reached = sim.world.target_reached()
+        if reached is not None:
+            item_id = self._item_of(reached)
+            left = [
+                i
+                for i, item in self.layout.items.items()
+                if item.kind == "target" and i not in self._collected and i != item_id
+            ]
+            done = self.level.goal == "any" or not left
+            attempt.reached.append({"item": item_id, "run_t": run_t})
+            self._emit(
+                "reached",
+                attempt=attempt.number,
+                item=item_id,
+                run_t=run_t,
+                targets_left=0 if done else len(left),
+            )
+            if done:
+                attempt.goal_time_s = run_t
+                self._end_attempt("reached")
+                return
+            self._collected.add(item_id)
+            sim.world.remove_item(self._world_ids.pop(item_id))  # collected: off the floor until reset
+        if truncated:
+            self._emit("timeout", attempt=attempt.number, run_t=run_t)
+            self._end_attempt("timeout")
+
+    # ------------------------------------------------------------------ commands
+    def apply(self, command: Mapping[str, Any] | Command) -> list[Event]:
+        """Carry out one command now; returns the events it caused: its effect, a "refused" event
+        if it cannot be done now (it changes nothing), or none if there is nothing to do (go while
+        running, stop while not). A malformed command raises GameError and changes nothing."""
+        if self.closed:
+            raise SessionClosed("the session has ended")
+        cmd = parse_command(command).resolved()
+        first = len(self.events)
+        try:
+            getattr(self, f"_do_{cmd.key}")(cmd)
+        except (LayoutError, Refused) as error:
+            self._emit("refused", refused=cmd.to_json(), reason=str(error))
+        produced = self.events[first:]
+        if any("command" in event.data for event in produced):
+            self.timeline.append({"t": round(self.t, 6), **cmd.to_json()})
+        return produced
+
+    def place(self, kind: str, x: float, y: float, **size: float) -> list[Event]:
+        return self.apply({"place": {"kind": kind, "x": x, "y": y, **size}})
+
+    def move(self, item_id: int, x: float, y: float, angle_deg: float | None = None) -> list[Event]:
+        move = {"id": item_id, "x": x, "y": y} | ({} if angle_deg is None else {"angle_deg": angle_deg})
+        return self.apply({"move": move})
+
+    def remove(self, item_id: int) -> list[Event]:
+        return self.apply({"remove": {"id": item_id}})
+
+    def go(self) -> list[Event]:
+        return self.apply({"go": True})
+
+    def stop(self) -> list[Event]:
+        return self.apply({"stop": True})
+
+    def reset(self) -> list[Event]:
+        return self.apply({"reset": True})
+
+    def set_profile(self, profile: str | Profile | Mapping[str, Any]) -> list[Event]:
+        return self.apply({"profile": profile})
+
+    def tune(self, **settings: Any) -> list[Event]:
+        return self.apply({"tune": settings})
+
+    def _robot_xy(self) -> tuple[float, float] | None:
+        # ready: the robot stands on the start, which the layout always keeps clear
+        if self.state == "ready":
+            return None
+        x, y, _ = self.robot_pose
+        return (x, y)
+
+    def _do_place(self, cmd: Command) -> None:
+        item = cmd.place
+        item_id = self.layout.place(item, self._robot_xy())
+        self._add_to_world(item_id, item)
+        self._emit("item_changed", change="placed", item=item_json(item_id, item), command=cmd.to_json())
+
+    def _do_move(self, cmd: Command) -> None:
+        move = cmd.move
+        if move.id in self._collected:
+            raise Refused(f"item {move.id} was collected; it comes back on reset")
+        item = self.layout.move(move.id, move.x, move.y, move.angle_deg, self._robot_xy())
+        angle = math.radians(item.angle_deg) if isinstance(item, BoxItem) else None
+        self.sim.world.move_item(self._world_ids[move.id], item.x, item.y, angle)
+        self._emit("item_changed", change="moved", item=item_json(move.id, item), command=cmd.to_json())
+
+    def _do_remove(self, cmd: Command) -> None:
+        item_id = cmd.remove.id
+        item = self.layout.remove(item_id)
+        if item_id in self._world_ids:
+            self.sim.world.remove_item(self._world_ids.pop(item_id))
+        self._collected.discard(item_id)
+        self._emit("item_changed", change="removed", item=item_json(item_id, item), command=cmd.to_json())
+
+    def _do_go(self, cmd: Command) -> None:
+        if self.state == "running":
+            return
+        if self.state in ("reached", "timeout"):
+            raise Refused("this run is over; reset to play again")
+        resumed = self.attempt.started
+        if not resumed:
+            self.attempt.started_step = self._steps
+        self.state = "running"
+        self._emit("started", attempt=self.attempt.number, resumed=resumed, command=cmd.to_json())
+
+    def _do_stop(self, cmd: Command) -> None:
+        if self.state != "running":
+            return
+        self.state = "stopped"
+        self._emit("stopped", attempt=self.attempt.number, run_t=round(self.run_t, 6), command=cmd.to_json())
+
+    def _do_reset(self, cmd: Command) -> None:
+        if self.state == "ready" and not self.attempt.started:
+            return  # already waiting at the start
+        if self.attempt.outcome is None:
+            self._end_attempt("stopped")
+        self._new_attempt()
+        self._emit("reset", attempt=self.attempt.number, command=cmd.to_json())
+
+    def _do_profile(self, cmd: Command) -> None:
+        self._change_profile(cmd.profile, cmd)
+
+    def _do_tune(self, cmd: Command) -> None:
+        self._change_profile(cmd.tune.apply_to(self.profile), cmd)
+
+    def _change_profile(self, profile: Profile, cmd: Command) -> None:
+        self.profile = profile
+        if self.state == "ready" and not self.attempt.started:
+            self._build_engine()  # nothing has happened yet: start this attempt afresh with it
+            deferred: list[str] = []
+        else:
+            # timing and cue shapes change live; sensor noise is drawn by objects made at reset
+            self.sim.set_delays(visual_s=profile.visual_delay_s, proprio_s=profile.proprio_delay_s)
+            self.sim.set_window(profile.window_s)
+            self.sim.set_cues(profile.cues())
+            deferred = ["noise"] if profile.noise.engine() != self.sim.config.noise else []
+        self._emit(
+            "profile_changed",
+            profile=profile.name,
+            settings=profile.model_dump(mode="json"),
+            from_next_reset=deferred,
+            command=cmd.to_json(),
+        )
+
+    # ------------------------------------------------------------------ attempts and the engine
+    def _new_attempt(self) -> None:
+        number = len(self.attempts) + 1
+        self.attempts.append(Attempt(number=number, seed=attempt_seed(self.seed, number)))
+        self.state = "ready"
+        self._build_engine()
+
+    def _build_engine(self) -> None:
+        start = self.level.start
+        self.sim = Simulation(
+            self.profile.sim_config(self.level.time_limit_s),
+            Scene(bounds=self.level.arena.bounds, start=Start(start.x, start.y, start.heading_deg)),
+            record=False,  # the session keeps its own trace, over all attempts
+        )
+        self.sim.reset(seed=self.attempt.seed)
+        self._world_ids: dict[int, int] = {}  # item id -> the world's id, for items on the floor
+        self._item_by_world: dict[int, int] = {}  # and back (kept for removed ones: late bumps)
+        for item_id, item in self.layout.items.items():
+            self._add_to_world(item_id, item)
+        self._collected: set[int] = set()
+        self._engine_events_seen = 0
+        self._trail = [(round(start.x, 4), round(start.y, 4))]
+
+    def _add_to_world(self, item_id: int, item: TargetItem | BoxItem | CircleItem) -> None:
+        world = self.sim.world
+        if isinstance(item, BoxItem):
+            world_id = world.add_box(item.x, item.y, item.width, item.height, math.radians(item.angle_deg))
+        elif isinstance(item, CircleItem):
+            world_id = world.add_circle(item.x, item.y, item.radius)
+        else:
+            world_id = world.add_target(item.x, item.y, item.radius)
+        self._world_ids[item_id] = world_id
+        self._item_by_world[world_id] = item_id
+
+    def _item_of(self, world_key: int | str) -> int | str:
+        return world_key if world_key == "wall" else self._item_by_world[world_key]
+
+    def _end_attempt(self, outcome: Outcome) -> None:
+        self.attempt.outcome = outcome
+        self.attempt.ended_step = self._steps
+        if outcome != "stopped":
+            self.state = outcome
+
+    # ------------------------------------------------------------------ events and the trace
+    def _emit(self, kind: str, **data: Any) -> Event:
+        event = Event(seq=len(self.events), step=self._steps, t=round(self.t, 6), type=kind, data=data)
+        self.events.append(event)
+        if self.recorder is not None:
+            self.recorder.record(event)
+        return event
+
+    def _record_row(self) -> None:
+        x, y, heading = self.robot_pose
+        self._rows.append((self.t, x, y, heading))
+        self._u.append(self.sim.field.u.astype(np.float32))
+        decision = self.sim.decision_deg if self.state == "running" or self.attempt.started else None
+        self._decision.append(math.nan if decision is None else decision)
+        self._attempt_of_row.append(self.attempt.number)
+        last = self._trail[-1]
+        if math.hypot(x - last[0], y - last[1]) >= TRAIL_SPACING_M:
+            self._trail.append((round(x, 4), round(y, 4)))
+
+    # ------------------------------------------------------------------ live view
+    def describe(self) -> dict[str, Any]:
+        """What does not change from frame to frame: the level, the field's axis, dt."""
+        return {
+            "level": self.level.to_json(),
+            "profile": self.profile.model_dump(mode="json"),
+            "seed": self.seed,
+            "dt_s": self.dt,
+            "field_angles_deg": [float(a) for a in self.sim.space.angles_deg],
+        }
+
+    def snapshot(self, trail_from: int = 0, events_from: int | None = None) -> dict[str, Any]:
+        """The state as compact JSON for one frame. A streaming client passes the trail length and
+        event count it already has, and gets only what is new; by default the whole trail and the
+        last few events."""
+        x, y, heading = self.robot_pose
+        sim = self.sim
+        events = self.events[events_from:] if events_from is not None else self.events[-RECENT_EVENTS:]
+        return {
+            "t": round(self.t, 4),
+            "state": self.state,
+            "closed": self.closed,
+            "attempt": self.attempt.number,
+            "run_t": round(self.run_t, 4),
+            "robot": {"x": round(x, 4), "y": round(y, 4), "heading_deg": round(math.degrees(heading), 2)},
+            "trail": [list(point) for point in self._trail[trail_from:]],
+            "trail_total": len(self._trail),
+            "field": {
+                "u": [round(float(v), 3) for v in sim.field.u],
+                "visual": [round(float(v), 3) for v in sim.visual_input],
+                "proprio": [round(float(v), 3) for v in sim.proprio_input],
+                "decision_deg": None if sim.decision_deg is None else round(float(sim.decision_deg), 2),
+            },
+            "items": [
+                {**item_json(i, item), "collected": i in self._collected}
+                for i, item in self.layout.items.items()
+            ],
+            "events": [event.to_json() for event in events],
+            "events_total": len(self.events),
+            "bumps": self.attempt.bumps,
+            "score": self.score().to_json(),
+            "profile": self.profile.name,
+            "level": self.level.name,
+        }
+
+    # ------------------------------------------------------------------ the end
+    def close(self) -> list[Event]:
+        """End the session (idempotent): an "ended" event, and the summary to the recorder."""
+        if self.closed:
+            return []
+        if self.attempt.started and self.attempt.outcome is None:
+            self._end_attempt("stopped")
+        event = self._emit("ended", outcome=self.outcome(), stars=self.score().stars)
+        self.closed = True
+        if self.recorder is not None:
+            self.recorder.finish(self.result().summary())
+        return [event]
+
+    def result(self) -> PlayResult:
+        return PlayResult(
+            level=self.level,
+            profile=self.initial_profile,
+            seed=self.seed,
+            dt=self.dt,
+            steps=self._steps,
+            outcome=self.outcome(),
+            score=self.score(),
+            attempts=[a.to_json(self.level, self.dt) for a in self.attempts],
+            events=[event.to_json() for event in self.events],
+            timeline=list(self.timeline),
+            trajectory=np.array(self._rows),
+            u=np.array(self._u),
+            decision=np.array(self._decision),
+            attempt_of_row=np.array(self._attempt_of_row),
+            scene=self.layout.scene(),
+            angles_deg=self.sim.space.angles_deg,
+        )
+
+
+@dataclass
+class PlayResult:
+    """Everything a finished (or running) session produced."""
+
+    level: Level
+    profile: Profile
+    seed: int
+    dt: float
+    steps: int
+    outcome: Outcome
+    score: Score
+    attempts: list[dict[str, Any]]
+    events: list[dict[str, Any]]
+    timeline: list[dict[str, Any]]
+    trajectory: np.ndarray  # (steps + 1, 4): t, x, y, heading (rad)
+    u: np.ndarray  # (steps + 1, 36)
+    decision: np.ndarray
+    attempt_of_row: np.ndarray
+    scene: Scene  # the layout at the end
+    angles_deg: np.ndarray
+
+    @property
+    def collisions(self) -> int:
+        return sum(1 for event in self.events if event["type"] == "bump")
+
+    @property
+    def time_to_target_s(self) -> float | None:
+        """Driving time to the goal in the first attempt that met it."""
+        return next((a["goal_time_s"] for a in self.attempts if a["goal_time_s"] is not None), None)
+
+    @property
+    def trajectory_sha256(self) -> str:
+        return hashlib.sha256(np.ascontiguousarray(self.trajectory, dtype=np.float64).tobytes()).hexdigest()
+
+    def path_length_m(self) -> float:
+        xy = self.trajectory[:, 1:3]
+        jumps = np.diff(self.attempt_of_row) != 0  # a reset teleports the robot: not travel
+        steps = np.hypot(*np.diff(xy, axis=0).T)
+        return float(steps[~jumps].sum())
+
+    def summary(self) -> dict[str, Any]:
+        """The session in a few numbers (what the records keep; no trajectory)."""
+        response = next(
+            (a["response_time_s"] for a in self.attempts if a["response_time_s"] is not None), None
+        )
+        return {
+            "level": self.level.name,
+            "profile": self.profile.name,
+            "seed": self.seed,
+            "outcome": self.outcome,
+            "stars": self.score.stars,
+            "score": self.score.to_json(),
+            "collisions": self.collisions,
+            "time_to_target_s": self.time_to_target_s,
+            "response_time_s": response,
+            "attempts": self.attempts,
+            "steps": self.steps,
+            "duration_s": round(self.steps * self.dt, 6),
+            "dt_s": self.dt,
+            "path_length_m": round(self.path_length_m(), 5),
+            "trajectory_sha256": self.trajectory_sha256,
+        }
+
+    def to_json(self) -> dict[str, Any]:
+        """result.json: the summary, the events, the timeline and the trajectory."""
+        return {
+            **self.summary(),
+            "events": self.events,
+            "timeline": self.timeline,
+            "trajectory_columns": ["t", "x", "y", "heading_deg"],
+            "trajectory": [
+                [round(float(t), 4), round(float(x), 6), round(float(y), 6), round(math.degrees(h), 4)]
+                for t, x, y, h in self.trajectory
+            ],
+        }

@@ -1,0 +1,163 @@
+"""The records of play, in SQLite (default, ``./data/bindbot.db``) or PostgreSQL
+(``BINDBOT_DATABASE_URL``), through SQLAlchemy. The only part of ``game`` that knows SQL.
+
+    store = Store()                                    # migrates, then marks cut-off sessions
+    recorder = store.start_session(level, profile, seed, child_code="C-0042", source="script")
+    session = PlaySession(level, profile, seed, recorder=recorder)   # each event is committed
+    ...
+    session.close()                                    # the summary is committed
+    store.list_sessions(); store.export_session(recorder.session_id)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+from sqlalchemy.exc import SQLAlchemyError
+from sqlalchemy.orm import Session, sessionmaker
+
+from game.levels import Level
+from game.profiles import Profile
+from game.session import Event
+from game.store import repository
+from game.store.database import database_url, describe_url, make_engine, upgrade
+from game.store.repository import NotFound
+from game.validation import GameError
+
+__all__ = ["NotFound", "SessionRecorder", "Store", "StoreUnavailable"]
+
+
+class StoreUnavailable(GameError):
+    """The database cannot be opened or reached."""
+
+
+class SessionRecorder:
+    """Keeps one play session's events: each is committed before ``record`` returns, so a killed
+    process loses nothing it has reported."""
+
+    def __init__(self, store: Store, session_id: int) -> None:
+        self.store = store
+        self.session_id = session_id
+        self._db = store._sessionmaker()
+
+    def record(self, event: Event) -> None:
+        repository.add_event(self._db, self.session_id, event)
+        self._db.commit()
+
+    def finish(self, summary: dict[str, Any]) -> None:
+        repository.finish_session(self._db, self.session_id, summary)
+        self._db.commit()
+        self._db.close()
+
+
+class Store:
+    """The database: opened (and migrated, and recovered) once per process."""
+
+    def __init__(self, url: str | None = None, *, recover: bool = True) -> None:
+        self.url = database_url(url)
+        try:
+            self.engine = make_engine(self.url)
+            upgrade(self.engine)
+        except SQLAlchemyError as error:
+            reason = str(getattr(error, "orig", None) or error).strip().splitlines()[0]
+            raise StoreUnavailable(f"cannot open the database {describe_url(self.url)}: {reason}") from None
+        self._sessionmaker = sessionmaker(self.engine, expire_on_commit=False)
+        self.interrupted: list[int] = self.recover() if recover else []
+
+    def close(self) -> None:
+        self.engine.dispose()
+
+    @contextmanager
+    def transaction(self) -> Iterator[Session]:
+        """A unit of work: committed on success, rolled back on any error."""
+        with self._sessionmaker() as db, db.begin():
+            yield db
+
+    def recover(self) -> list[int]:
+        """Mark sessions whose recording process died as ``interrupted``; returns their ids."""
+        with self.transaction() as db:
+            return repository.mark_interrupted(db)
+
+    # -------------------------------------------------------------- sessions
+    def start_session(
+        self,
+        level: Level,
+        profile: Profile,
+        seed: int,
+        *,
+        child_code: str | None = None,
+        nickname: str | None = None,
+        therapist: str | None = None,
+        source: str = "live",
+        comparison: str | None = None,
+    ) -> SessionRecorder:
+        """Create the session's record (committed) and a recorder for its events."""
+        with self.transaction() as db:
+            owner = repository.get_or_create_therapist(db, therapist) if therapist else None
+            child = repository.get_or_create_child(db, child_code, nickname, owner) if child_code else None
+            record = repository.create_session(
+                db, level, profile, seed, child=child, therapist=owner, source=source, comparison=comparison
+            )
+            session_id = record.id
+        return SessionRecorder(self, session_id)
+
+    def list_sessions(
+        self, child_code: str | None = None, state: str | None = None, limit: int | None = None
+    ) -> list[dict[str, Any]]:
+        with self.transaction() as db:
+            return repository.list_sessions(db, child_code, state, limit)
+
+    def show_session(self, session_id: int) -> dict[str, Any]:
+        with self.transaction() as db:
+            return repository.show_session(db, session_id)
+
+    def export_session(self, session_id: int) -> dict[str, Any]:
+        with self.transaction() as db:
+            return repository.export_session(db, session_id)
+
+    # -------------------------------------------------------------- children
+    def add_child(
+        self, code: str, nickname: str | None = None, therapist: str | None = None
+    ) -> dict[str, Any]:
+        with self.transaction() as db:
+            owner = repository.get_or_create_therapist(db, therapist) if therapist else None
+            return repository.child_json(repository.get_or_create_child(db, code, nickname, owner))
+
+    def list_children(self) -> list[dict[str, Any]]:
+        with self.transaction() as db:
+            return repository.list_children(db)
+
+    def export_child(self, code: str) -> dict[str, Any]:
+        with self.transaction() as db:
+            return repository.export_child(db, code)
+
+    def child_sessions(self, code: str) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+        with self.transaction() as db:
+            return repository.child_sessions(db, code)
+
+    def delete_child(self, code: str) -> dict[str, int]:
+        with self.transaction() as db:
+            return repository.delete_child(db, code)
+
+    # -------------------------------------------------------------- custom profiles and levels
+    def save_profile(self, profile: Profile, therapist: str | None = None) -> int:
+        with self.transaction() as db:
+            owner = repository.get_or_create_therapist(db, therapist) if therapist else None
+            return repository.save_profile(db, profile, owner)
+
+    def load_profile(self, name: str, therapist: str | None = None) -> Profile:
+        with self.transaction() as db:
+            owner = repository.get_or_create_therapist(db, therapist) if therapist else None
+            return repository.load_profile(db, name, owner)
+
+    def save_level(self, level: Level, therapist: str | None = None) -> int:
+        with self.transaction() as db:
+            owner = repository.get_or_create_therapist(db, therapist) if therapist else None
+            return repository.save_level(db, level, owner)
+
+    def load_level(self, name: str, therapist: str | None = None) -> Level:
+        with self.transaction() as db:
+            owner = repository.get_or_create_therapist(db, therapist) if therapist else None
+            return repository.load_level(db, name, owner)

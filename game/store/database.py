@@ -1,0 +1,101 @@
+"""Where the records live and how the schema gets there.
+
+The URL comes from ``BINDBOT_DATABASE_URL`` (e.g. ``postgresql://user:pw@host/db``; a plain
+``postgresql://`` uses the psycopg 3 driver) or defaults to SQLite in ``./data/bindbot.db``.
+SQLite runs in WAL mode (readers never block the writer, and a commit survives the process
+being killed), with foreign keys on. The schema is brought to the newest Alembic revision on
+first use; the migrations ship inside the package (``game/store/migrations``), so this works
+from an installed checkout too.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from sqlalchemy import Engine, create_engine, event, inspect, text
+from sqlalchemy.engine import make_url
+
+if TYPE_CHECKING:
+    from alembic.config import Config
+
+ENV_URL = "BINDBOT_DATABASE_URL"
+DEFAULT_PATH = Path("data") / "bindbot.db"
+HERE = Path(__file__).resolve().parent
+ALEMBIC_INI = HERE / "alembic.ini"
+# The newest migration in migrations/versions (a test keeps the two equal). Knowing it here lets
+# every start check the schema with one query instead of loading Alembic (~0.2 s).
+HEAD_REVISION = "0001"
+
+
+def database_url(url: str | None = None) -> str:
+    """The URL to use: the argument, else $BINDBOT_DATABASE_URL, else ./data/bindbot.db."""
+    url = url or os.environ.get(ENV_URL) or f"sqlite:///{DEFAULT_PATH}"
+    for plain in ("postgresql://", "postgres://"):
+        if url.startswith(plain):
+            url = "postgresql+psycopg://" + url[len(plain) :]
+    return url
+
+
+def describe_url(url: str) -> str:
+    """The URL with any password hidden, for messages."""
+    return make_url(url).render_as_string(hide_password=True)
+
+
+def make_engine(url: str | None = None) -> Engine:
+    url = database_url(url)
+    parsed = make_url(url)
+    if parsed.get_backend_name() == "sqlite":
+        if parsed.database and parsed.database != ":memory:":
+            Path(parsed.database).parent.mkdir(parents=True, exist_ok=True)
+        engine = create_engine(url, connect_args={"timeout": 30})
+        event.listen(engine, "connect", _sqlite_pragmas)
+        return engine
+    return create_engine(url, pool_pre_ping=True)
+
+
+def _sqlite_pragmas(dbapi_connection, _record) -> None:
+    cursor = dbapi_connection.cursor()
+    cursor.execute("PRAGMA journal_mode=WAL")
+    # NORMAL in WAL mode: a commit is safe against the process dying (not against power loss,
+    # which would need FULL and an fsync per event)
+    cursor.execute("PRAGMA synchronous=NORMAL")
+    cursor.execute("PRAGMA foreign_keys=ON")
+    cursor.execute("PRAGMA busy_timeout=30000")
+    cursor.close()
+
+
+def alembic_config() -> "Config":
+    """Alembic's configuration for the packaged migrations (wherever the package is installed)."""
+    from alembic.config import Config
+
+    config = Config(str(ALEMBIC_INI))
+    config.set_main_option("script_location", str(HERE / "migrations"))
+    return config
+
+
+def head_revision() -> str:
+    from alembic.script import ScriptDirectory
+
+    return ScriptDirectory.from_config(alembic_config()).get_current_head()
+
+
+def current_revision(engine: Engine) -> str | None:
+    """The revision the database is at (None: no schema yet)."""
+    with engine.connect() as connection:
+        if not inspect(connection).has_table("alembic_version"):
+            return None
+        return connection.execute(text("SELECT version_num FROM alembic_version")).scalar()
+
+
+def upgrade(engine: Engine) -> None:
+    """Bring the schema to the newest revision (nothing to do when it is there already)."""
+    if current_revision(engine) == HEAD_REVISION:
+        return
+    from alembic import command
+
+    config = alembic_config()
+    with engine.begin() as connection:
+        config.attributes["connection"] = connection
+        command.upgrade(config, "head")

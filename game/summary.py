@@ -1,0 +1,126 @@
+"""Pictures of play: a session (its path in the arena beside the field's activation over time),
+a comparison of two profiles, and a child's progress over sessions. Built from the engine's
+drawing helpers (``engine.figures``)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from engine.figures import draw_activation, draw_path, draw_scene, plt, wrapped_degrees
+from engine.heading_space import HeadingSpace
+from game.compare import Comparison
+from game.session import PlayResult
+
+_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown")
+
+
+def _space_of(result: PlayResult) -> HeadingSpace:
+    angles = result.angles_deg
+    return HeadingSpace(len(angles), float(angles[0]), float(angles[1] - angles[0]))
+
+
+def _draw_arena(ax: plt.Axes, result: PlayResult) -> None:
+    draw_scene(ax, result.scene)
+    for number in np.unique(result.attempt_of_row):
+        rows = result.trajectory[result.attempt_of_row == number]
+        moved = np.hypot(*(rows[:, 1:3] - rows[0, 1:3]).T).max() > 1e-4
+        if moved:
+            draw_path(
+                ax, rows[:, 1:3], label=f"attempt {number}", color=_COLOURS[(number - 1) % len(_COLOURS)]
+            )
+    for event in result.events:
+        if event["type"] == "bump":
+            row = min(round(event["t"] / result.dt), len(result.trajectory) - 1)  # one row per step
+            ax.plot(
+                result.trajectory[row, 1],
+                result.trajectory[row, 2],
+                "x",
+                color="crimson",
+                ms=9,
+                mew=2.5,
+                zorder=4,
+            )
+    if len(np.unique(result.attempt_of_row)) > 1:
+        ax.legend(loc="lower right", fontsize=8)
+    stars = "★" * result.score.stars + "☆" * (3 - result.score.stars)
+    ax.set_title(
+        f"{result.level.name} · {result.profile.name} · seed {result.seed}\n{result.outcome}  {stars}  bumps {result.collisions}",
+        fontsize=10,
+    )
+
+
+def _draw_field(ax: plt.Axes, result: PlayResult) -> None:
+    space = _space_of(result)
+    t = result.trajectory[:, 0]
+    if len(t) < 2:  # closed before its first step: nothing happened over time
+        ax.text(0.5, 0.5, "no steps yet", ha="center", va="center", transform=ax.transAxes)
+        ax.set_title("field activation u(x, t)", fontsize=10)
+        return
+    draw_activation(ax, t, result.u.astype(float), space)
+    ax.plot(t, wrapped_degrees(result.trajectory[:, 3]), color="lime", lw=1.2, label="heading")
+    ax.plot(t, result.decision, color="k", lw=1.0, ls="--", label="decision")
+    ax.set_ylim(space.start_deg - space.step_deg / 2, space.end_deg + space.step_deg / 2)
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title("field activation u(x, t)", fontsize=10)
+
+
+def session_figure(path: Path, result: PlayResult) -> None:
+    """The path in the arena (bumps marked) beside the field's activation over the session."""
+    fig, (arena, field) = plt.subplots(1, 2, figsize=(12, 5), gridspec_kw={"width_ratios": [1, 1.3]})
+    _draw_arena(arena, result)
+    _draw_field(field, result)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def comparison_figure(path: Path, comparison: Comparison) -> None:
+    """Two rows, one per profile: the path and the field's activation."""
+    fig, axes = plt.subplots(2, 2, figsize=(12, 9.5), gridspec_kw={"width_ratios": [1, 1.3]})
+    for row, result in zip(axes, (comparison.a, comparison.b), strict=True):
+        _draw_arena(row[0], result)
+        _draw_field(row[1], result)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def progress_figure(path: Path, progress: dict[str, Any]) -> None:
+    """Stars per session, coloured by level, with the bumps as a line."""
+    sessions = progress["sessions"]
+    fig, ax = plt.subplots(figsize=(max(6, 0.5 * len(sessions) + 3), 4))
+    levels = sorted({s["level"] for s in sessions})
+    colour = {level: _COLOURS[i % len(_COLOURS)] for i, level in enumerate(levels)}
+    x = np.arange(1, len(sessions) + 1)
+    ax.bar(x, [s["stars"] or 0 for s in sessions], color=[colour[s["level"]] for s in sessions])
+    for level in levels:
+        ax.bar([], [], color=colour[level], label=level)
+    ax.plot(x, [s["collisions"] or 0 for s in sessions], "o-", color="crimson", label="bumps")
+    ax.set_xlabel("session")
+    ax.set_ylabel("stars")
+    ax.set_ylim(0, max(3.5, max([s["collisions"] or 0 for s in sessions], default=0) + 0.5))
+    ax.set_xticks(x)
+    ax.set_title(f"{progress['child']['nickname'] or progress['child']['code']}: stars over sessions")
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def write_result(out: Path, result: PlayResult, extra: dict[str, Any] | None = None) -> Path:
+    """DIR/result.json (summary, events, timeline, trajectory) and DIR/result.png."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "result.json").write_text(json.dumps({**(extra or {}), **result.to_json()}, indent=1))
+    session_figure(out / "result.png", result)
+    return out / "result.json"
+
+
+def write_comparison(out: Path, comparison: Comparison, extra: dict[str, Any] | None = None) -> Path:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "result.json").write_text(json.dumps({**(extra or {}), **comparison.to_json()}, indent=1))
+    comparison_figure(out / "result.png", comparison)
+    return out / "result.json"

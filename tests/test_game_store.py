@@ -1,0 +1,264 @@
+"""The records through SQLAlchemy, on SQLite and (with BINDBOT_TEST_DATABASE_URL) PostgreSQL:
+migrations, one commit per event, replay from the records, children's data, recovery."""
+
+import socket
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sqlalchemy import create_engine, func, select, text
+
+from game.levels import builtin_level, parse_level
+from game.profiles import BUILTIN_PROFILES, parse_profile
+from game.progress import child_progress
+from game.replay import replay_record
+from game.script import parse_script, run_script
+from game.session import PlaySession
+from game.store import NotFound, Store
+from game.store.database import HEAD_REVISION, head_revision
+from game.store.models import Base, EventRecord, PlaySessionRecord
+from game.store.repository import process_token
+
+ROOT = Path(__file__).resolve().parent.parent
+SCRIPT = {
+    "level": "around-the-block",
+    "profile": "proprio-delayed",
+    "seed": 3,
+    "timeline": [{"t": 0.2, "go": True}],
+}
+
+
+@pytest.fixture
+def store(database_url):
+    store = Store(database_url)
+    yield store
+    store.close()
+
+
+def played(store, script=SCRIPT, child="C-0001", nickname="Robin"):
+    script = parse_script(script)
+    recorder = store.start_session(
+        script.resolved_level,
+        script.resolved_profile,
+        script.seed,
+        child_code=child,
+        nickname=nickname,
+        source="script",
+    )
+    return recorder.session_id, run_script(script, recorder=recorder)
+
+
+def test_migrations_build_exactly_the_models(store):
+    from alembic.autogenerate import compare_metadata
+    from alembic.migration import MigrationContext
+
+    assert head_revision() == HEAD_REVISION
+    with store.engine.connect() as connection:
+        assert connection.execute(text("SELECT version_num FROM alembic_version")).scalar() == HEAD_REVISION
+        differences = compare_metadata(
+            MigrationContext.configure(connection, opts={"compare_type": True}), Base.metadata
+        )
+    assert differences == []
+    if store.engine.dialect.name == "sqlite":
+        with store.engine.connect() as connection:
+            assert connection.execute(text("PRAGMA journal_mode")).scalar() == "wal"
+            assert connection.execute(text("PRAGMA foreign_keys")).scalar() == 1
+    Store(store.url).close()  # opening again: already at head, nothing to do
+
+
+def test_migrations_go_down_and_up_again(store):
+    from alembic import command
+    from sqlalchemy import inspect
+
+    from game.store.database import alembic_config, upgrade
+
+    config = alembic_config()
+    with store.engine.begin() as connection:
+        config.attributes["connection"] = connection
+        command.downgrade(config, "base")
+    assert set(inspect(store.engine).get_table_names()) <= {"alembic_version"}
+    upgrade(store.engine)
+    assert {"therapists", "children", "profiles", "levels", "sessions", "events"} <= set(
+        inspect(store.engine).get_table_names()
+    )
+
+
+def test_each_event_is_committed_as_it_happens(store):
+    level, profile = builtin_level("around-the-block"), BUILTIN_PROFILES["proprio-delayed"]
+    recorder = store.start_session(level, profile, 1, source="live")
+    session = PlaySession(level, profile, 1, recorder=recorder)
+    outside = create_engine(store.url)  # another connection, as another process would see it
+
+    def committed():
+        with outside.connect() as connection:
+            return connection.execute(
+                select(func.count())
+                .select_from(EventRecord)
+                .where(EventRecord.session_id == recorder.session_id)
+            ).scalar()
+
+    assert committed() == 0
+    session.go()
+    assert committed() == 1
+    while session.state == "running":
+        new = session.step()
+        if new:
+            assert committed() == len(session.events)
+    assert [e.type for e in session.events][-1] == "reached" and committed() == len(session.events)
+    with outside.connect() as connection:
+        assert (
+            connection.execute(
+                select(PlaySessionRecord.state).where(PlaySessionRecord.id == recorder.session_id)
+            ).scalar()
+            == "running"
+        )
+    session.close()
+    with outside.connect() as connection:
+        row = connection.execute(
+            select(PlaySessionRecord).where(PlaySessionRecord.id == recorder.session_id)
+        ).one()
+    assert (row.state, row.outcome, row.collisions, row.steps) == ("finished", "reached", 1, session.steps)
+    outside.dispose()
+
+
+def test_stored_session_replays_identically(store):
+    script = {
+        **SCRIPT,
+        "until": "timeout",
+        "timeline": [
+            {"t": 0.2, "go": True},
+            {"t": 2.0, "place": {"kind": "box", "x": 0.1, "y": 0.6}},
+            {"t": 3.0, "tune": {"proprio_delay_s": 0.0}},
+            {"t": 4.0, "stop": True},
+            {"t": 4.5, "go": True},
+        ],
+    }
+    session_id, original = played(store, script)
+    export = store.export_session(session_id)
+    assert export["session"]["state"] == "finished" and export["replay"]["steps"] == original.steps
+    assert export["events"] == original.events  # what the records hold is what happened
+    again = replay_record(export)
+    assert np.array_equal(again.trajectory, original.trajectory)  # point for point
+    assert again.events == original.events
+    assert export["summary"]["trajectory_sha256"] == again.trajectory_sha256
+
+
+def test_listing_showing_and_unknown_ids(store):
+    first, _ = played(store)
+    second, _ = played(store, {**SCRIPT, "profile": "typical"}, child="C-0002")
+    rows = store.list_sessions()
+    assert [r["id"] for r in rows] == [first, second]
+    assert [r["child"] for r in store.list_sessions(child_code="C-0002")] == ["C-0002"]
+    assert [r["id"] for r in store.list_sessions(limit=1)] == [second]
+    shown = store.show_session(first)
+    assert (
+        shown["profile"] == "proprio-delayed" and shown["summary"]["collisions"] == shown["collisions"] >= 1
+    )
+    with pytest.raises(NotFound, match="no session 999"):
+        store.show_session(999)
+    with pytest.raises(NotFound, match="no child with code 'C-9'"):
+        store.list_sessions(child_code="C-9")
+
+
+def test_child_export_progress_and_delete(store):
+    played(store, child="C-0001", nickname="Robin")
+    played(store, {**SCRIPT, "profile": "typical"}, child="C-0001")
+    kept, _ = played(store, child="C-0002", nickname="Sam")
+    export = store.export_child("C-0001")
+    assert export["child"]["code"] == "C-0001" and export["child"]["nickname"] == "Robin"
+    assert set(export["child"]) == {"code", "nickname", "created_at"}  # pseudonymous: nothing else
+    assert len(export["sessions"]) == 2 and all(s["events"] for s in export["sessions"])
+
+    progress = child_progress(*store.child_sessions("C-0001"))
+    assert [s["profile"] for s in progress["sessions"]] == ["proprio-delayed", "typical"]
+    level = progress["by_level"]["around-the-block"]
+    assert (
+        level["sessions"] == 2
+        and level["reached"] == 2
+        and level["best_stars"] == 3
+        and level["fewest_bumps"] == 0
+    )
+    assert progress["stars_total"] == sum(s["stars"] for s in progress["sessions"])
+
+    deleted = store.delete_child("C-0001")
+    assert deleted["sessions"] == 2 and deleted["events"] > 0
+    with store.engine.connect() as connection:
+        sessions = connection.execute(select(PlaySessionRecord.id)).scalars().all()
+        orphans = connection.execute(
+            select(func.count()).select_from(EventRecord).where(EventRecord.session_id != kept)
+        ).scalar()
+    assert sessions == [kept] and orphans == 0
+    assert [c["code"] for c in store.list_children()] == ["C-0002"]
+    with pytest.raises(NotFound):
+        store.export_child("C-0001")
+
+
+def test_custom_profiles_and_levels_are_kept(store):
+    profile = parse_profile({"name": "late-eyes", "visual_delay_s": 0.6})
+    level = parse_level(
+        {
+            "name": "my-room",
+            "arena": {"xmin": -0.3, "ymin": -0.3, "xmax": 0.6, "ymax": 0.6},
+            "items": [{"kind": "target", "x": 0.4, "y": 0.3}],
+        }
+    )
+    store.save_profile(profile, therapist="ana")
+    store.save_level(level)
+    assert store.load_profile("late-eyes", therapist="ana") == profile
+    assert store.load_level("my-room") == level
+    store.save_profile(profile.model_copy(update={"window_s": 0.3}), therapist="ana")  # replaces
+    assert store.load_profile("late-eyes", therapist="ana").window_s == 0.3
+    with pytest.raises(NotFound):
+        store.load_profile("late-eyes")  # another owner's
+
+
+def test_restart_marks_sessions_of_dead_processes_interrupted(store):
+    level, profile = builtin_level("reach-the-star"), BUILTIN_PROFILES["typical"]
+    dead = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
+    )
+    dead_pid = int(dead.stdout)
+    ids = {}
+    for name, owner in (
+        ("dead", f"{socket.gethostname()}:{dead_pid}:1"),
+        ("alive", process_token()),
+        ("remote", "elsewhere:1:1"),
+    ):
+        recorder = store.start_session(level, profile, 0)
+        session = PlaySession(level, profile, 0, recorder=recorder)
+        session.go()
+        session.advance(20)
+        with store.transaction() as db:
+            db.get(PlaySessionRecord, recorder.session_id).owner = owner
+        ids[name] = (recorder.session_id, session.steps)
+    reopened = Store(store.url)
+    assert reopened.interrupted == [ids["dead"][0]]
+    states = {row["id"]: row["state"] for row in reopened.list_sessions()}
+    assert states == {ids["dead"][0]: "interrupted", ids["alive"][0]: "running", ids["remote"][0]: "running"}
+    events = reopened.show_session(ids["dead"][0])["events"]
+    assert events[0]["type"] == "started" and events[-1]["type"] == "interrupted"
+    assert [e["seq"] for e in events] == list(range(len(events)))
+    # a replay of a cut-off session runs to its last recorded event
+    assert reopened.export_session(ids["dead"][0])["replay"]["steps"] == round(events[-2]["t"] / 0.02)
+    reopened.close()
+
+
+def test_package_ships_migrations_and_data():
+    """An installed (non-editable) checkout needs these files: pyproject's package-data lists them."""
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    patterns = config["tool"]["setuptools"]["package-data"]["game"]
+    shipped = {p for pattern in patterns for p in (ROOT / "game").glob(pattern)}
+    needed = {
+        p
+        for p in (ROOT / "game").rglob("*")
+        if p.is_file()
+        and p.suffix in (".json", ".ini", ".mako")
+        or "migrations" in p.parts
+        and p.suffix == ".py"
+    }
+    needed = {p for p in needed if "__pycache__" not in p.parts}
+    assert needed and needed <= shipped, sorted(str(p) for p in needed - shipped)
+    assert any(p.name == "0001_initial.py" for p in shipped) and any(p.name == "alembic.ini" for p in shipped)
