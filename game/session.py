@@ -440,6 +440,11 @@ class PlaySession:
             "field_angles_deg": [float(a) for a in self.sim.space.angles_deg],
         }
 
+    @property
+    def trail(self) -> list[tuple[float, float]]:
+        """The robot's path so far as rounded (x, y) points, one per 2 cm or so (read-only)."""
+        return self._trail
+
     def snapshot(self, trail_from: int = 0, events_from: int | None = None) -> dict[str, Any]:
         """The state as compact JSON for one frame. A streaming client passes the trail length and
         event count it already has, and gets only what is new; by default the whole trail and the
@@ -454,12 +459,12 @@ class PlaySession:
             "attempt": self.attempt.number,
             "run_t": round(self.run_t, 4),
             "robot": {"x": round(x, 4), "y": round(y, 4), "heading_deg": round(math.degrees(heading), 2)},
-            "trail": [list(point) for point in self._trail[trail_from:]],
+            "trail": self._trail[trail_from:],
             "trail_total": len(self._trail),
             "field": {
-                "u": [round(float(v), 3) for v in sim.field.u],
-                "visual": [round(float(v), 3) for v in sim.visual_input],
-                "proprio": [round(float(v), 3) for v in sim.proprio_input],
+                "u": np.round(sim.field.u, 3).tolist(),
+                "visual": np.round(sim.visual_input, 3).tolist(),
+                "proprio": np.round(sim.proprio_input, 3).tolist(),
                 "decision_deg": None if sim.decision_deg is None else round(float(sim.decision_deg), 2),
             },
             "items": [

@@ -127,7 +127,7 @@ def test_snapshot_is_compact_json_with_everything_a_frame_needs():
     assert snap["field"]["u"] == [round(float(v), 3) for v in s.sim.field.u]
     assert max(snap["field"]["visual"]) > 0  # the star is seen
     assert [item["kind"] for item in snap["items"]] == ["box", "target"]
-    assert snap["trail"][0] == [0.0, 0.0] and 20 < len(snap["trail"]) == snap["trail_total"] < 200
+    assert json.loads(text)["trail"][0] == [0.0, 0.0] and 20 < len(snap["trail"]) == snap["trail_total"] < 200
     assert snap["events"][0]["type"] == "started"
     # a streaming client asks only for what is new
     s.advance(10)

@@ -1,0 +1,87 @@
+"""A therapist's children: pseudonymous records (a code and a nickname), their progress, export
+and deletion."""
+
+from __future__ import annotations
+
+import tempfile
+import threading
+from pathlib import Path
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Depends, Request, Response, status
+from pydantic import BaseModel, ConfigDict, Field
+
+from app import records
+from app.auth import current_user
+
+router = APIRouter(prefix="/api/children", tags=["children"])
+
+User = Annotated[str, Depends(current_user)]
+CODE = r"^[A-Za-z0-9][A-Za-z0-9-]{0,31}$"
+# matplotlib's pyplot is not thread-safe and FastAPI runs sync routes in a thread pool
+FIGURE_LOCK = threading.Lock()
+
+
+class ChildBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    code: Annotated[str, Field(pattern=CODE, description="a pseudonymous code, e.g. C-0042; never the child's name")]
+    nickname: Annotated[str, Field(max_length=40)] = ""
+
+
+class NicknameBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    nickname: Annotated[str, Field(max_length=40)]
+
+
+@router.get("")
+def list_children(user: User, request: Request) -> list[dict[str, Any]]:
+    return records.list_children(request.app.state.store, user)
+
+
+@router.post("", status_code=status.HTTP_201_CREATED)
+def add_child(body: ChildBody, user: User, request: Request) -> dict[str, Any]:
+    return records.add_child(request.app.state.store, user, body.code, body.nickname)
+
+
+@router.get("/{code}")
+def get_child(code: str, user: User, request: Request) -> dict[str, Any]:
+    return records.get_child(request.app.state.store, user, code)
+
+
+@router.patch("/{code}")
+def rename_child(code: str, body: NicknameBody, user: User, request: Request) -> dict[str, Any]:
+    return records.rename_child(request.app.state.store, user, code, body.nickname)
+
+
+@router.delete("/{code}")
+def delete_child(code: str, user: User, request: Request) -> dict[str, Any]:
+    """Delete the child with every session and event of theirs (a family may ask for this)."""
+    return {"deleted": code, **records.delete_child(request.app.state.store, user, code)}
+
+
+@router.get("/{code}/export")
+def export_child(code: str, user: User, request: Request) -> Response:
+    data = records.export_child(request.app.state.store, user, code)
+    import json
+
+    return Response(
+        json.dumps(data, indent=1),
+        media_type="application/json",
+        headers={"Content-Disposition": f'attachment; filename="bindbot-{code}.json"'},
+    )
+
+
+@router.get("/{code}/progress")
+def progress(code: str, user: User, request: Request) -> dict[str, Any]:
+    return records.progress(request.app.state.store, user, code)
+
+
+@router.get("/{code}/progress.png", response_class=Response)
+def progress_picture(code: str, user: User, request: Request) -> Response:
+    from game.summary import progress_figure
+
+    data = records.progress(request.app.state.store, user, code)
+    with FIGURE_LOCK, tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "progress.png"
+        progress_figure(path, data)
+        return Response(path.read_bytes(), media_type="image/png")

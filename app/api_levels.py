@@ -1,0 +1,42 @@
+"""Levels: the built-ins and a therapist's own (validated JSON, see game/data/level.schema.json)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Body, Depends, Request, status
+
+from app import records
+from app.auth import current_user
+from game.levels import BUILTIN_ORDER, builtin_levels, parse_level
+from game.validation import GameError
+
+router = APIRouter(prefix="/api/levels", tags=["levels"])
+User = Annotated[str, Depends(current_user)]
+
+
+@router.get("")
+def list_levels(user: User, request: Request) -> dict[str, list[dict[str, Any]]]:
+    levels = builtin_levels()
+    return {
+        "builtin": [levels[name].to_json() for name in BUILTIN_ORDER if name in levels],
+        "custom": records.list_levels(request.app.state.store, user),
+    }
+
+
+@router.post("", status_code=status.HTTP_201_CREATED)
+def save_level(user: User, request: Request, level: Annotated[dict[str, Any], Body()]) -> dict[str, Any]:
+    # game's own validation gives the one-line, field-naming message (-> 422)
+    parsed = parse_level(level, "body")
+    if parsed.name in builtin_levels():
+        raise GameError(f"body.name: {parsed.name!r} is a built-in level; choose another name")
+    records.save_level(request.app.state.store, user, parsed)
+    return parsed.to_json()
+
+
+@router.get("/{name}")
+def get_level(name: str, user: User, request: Request) -> dict[str, Any]:
+    levels = builtin_levels()
+    if name in levels:
+        return levels[name].to_json()
+    return records.load_level(request.app.state.store, user, name).to_json()

@@ -1,0 +1,112 @@
+"""Web commands: ``serve``, ``therapist create`` and the server load benchmark
+(``bench --server``, hooked onto the engine's ``bench``)."""
+
+from __future__ import annotations
+
+import argparse
+import getpass
+import json
+import sys
+from pathlib import Path
+
+from app.cli_input import UsageError
+
+
+def register(commands: argparse._SubParsersAction) -> None:
+    serve = commands.add_parser("serve", help="serve the child's page, the therapist's page, the API and the viser console")
+    serve.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine only)")
+    serve.add_argument("--port", type=int, default=8000, help="web port (default 8000)")
+    serve.add_argument("--viser-port", type=int, default=8080, help="viser 3-D console port (default 8080; 0: no console)")
+    serve.add_argument("--database", default=None, metavar="URL", help="database URL (default $BINDBOT_DATABASE_URL or ./data/bindbot.db)")
+    serve.set_defaults(handler=_serve)
+
+    therapist = commands.add_parser("therapist", help="therapists' accounts")
+    therapist_commands = therapist.add_subparsers(dest="therapist_command", required=True, parser_class=commands._parser_class)
+    create = therapist_commands.add_parser("create", help="create a therapist account (the password is asked, or read from a file)")
+    create.add_argument("name")
+    create.add_argument("--password-file", type=Path, metavar="F", help="read the password from the first line of F")
+    create.add_argument("--reset-password", action="store_true", help="set a new password on an existing account")
+    create.add_argument("--database", default=None, metavar="URL")
+    create.set_defaults(handler=_therapist_create)
+
+    # `bench --server --sessions N`: the engine's `bench` parser gets two options and keeps its
+    # own behaviour without them
+    bench = commands.choices.get("bench")
+    if bench is not None:
+        original = bench.get_default("handler")
+        bench.add_argument("--server", action="store_true", help="benchmark the web server: N live sessions, one WebSocket client each")
+        bench.add_argument("--sessions", type=int, default=10, metavar="N", help="live sessions for --server (default 10)")
+        bench.add_argument("--seconds", type=float, default=10.0, metavar="S", help="how long --server measures (default 10)")
+
+        def handler(args: argparse.Namespace) -> int:
+            return _bench_server(args) if args.server else original(args)
+
+        bench.set_defaults(handler=handler)
+
+
+def _port(value: int, option: str) -> int:
+    if not 0 <= value <= 65535:
+        raise UsageError(f"{option}: must be a port number 0..65535 (got {value})")
+    return value
+
+
+def _serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from app.web import UVICORN_OPTIONS, Settings, create_app
+
+    port = _port(args.port, "--port")
+    viser_port = _port(args.viser_port, "--viser-port") or None
+    if viser_port == port:
+        raise UsageError("--viser-port: must differ from --port")
+    settings = Settings(database_url=args.database, viser_port=viser_port, viser_host=args.host)
+    app = create_app(settings)
+    shown = "localhost" if args.host in ("127.0.0.1", "::1") else args.host
+    print(f"bindbot: therapist page  http://{shown}:{port}/therapist", flush=True)
+    print(f"bindbot: REST API docs   http://{shown}:{port}/docs", flush=True)
+    if viser_port:
+        print(f"bindbot: viser console   http://{shown}:{viser_port}/", flush=True)
+    if args.host not in ("127.0.0.1", "localhost", "::1"):
+        print(f"bindbot: note: listening on {args.host}, reachable from other machines", file=sys.stderr)
+    uvicorn.run(app, host=args.host, port=port, log_level="warning", **UVICORN_OPTIONS)
+    print("bindbot: stopped; live sessions were recorded as ended", flush=True)
+    return 0
+
+
+def _therapist_create(args: argparse.Namespace) -> int:
+    from app.auth import AccountError, check_username, create_therapist
+    from game.store import Store
+
+    try:
+        check_username(args.name)
+    except AccountError as error:
+        raise UsageError(str(error)) from None
+    if args.password_file is not None:
+        try:
+            password = args.password_file.read_text(encoding="utf-8").splitlines()[0] if args.password_file.stat().st_size else ""
+        except OSError as error:
+            raise UsageError(f"--password-file: {error.strerror or error}") from None
+    else:
+        password = getpass.getpass(f"password for {args.name}: ")
+        if getpass.getpass("again: ") != password:
+            raise UsageError("the two passwords differ")
+    store = Store(args.database)
+    try:
+        create_therapist(store, args.name, password, replace=args.reset_password)
+    except AccountError as error:
+        raise UsageError(str(error)) from None
+    finally:
+        store.close()
+    print(f"bindbot: therapist {args.name!r} {'updated' if args.reset_password else 'created'}")
+    return 0
+
+
+def _bench_server(args: argparse.Namespace) -> int:
+    from app.server_bench import run_server_bench
+
+    if not 1 <= args.sessions <= 1000:
+        raise UsageError(f"--sessions: must lie in 1..1000 (got {args.sessions})")
+    if not 1.0 <= args.seconds <= 600.0:
+        raise UsageError(f"--seconds: must lie in 1..600 (got {args.seconds:g})")
+    print(json.dumps(run_server_bench(args.sessions, seconds=args.seconds), indent=1))
+    return 0

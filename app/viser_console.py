@@ -1,0 +1,295 @@
+"""The viser 3-D therapist console (viser 1.1.1, its own port), attached to the same live
+sessions as the web pages.
+
+viser cannot be mounted inside FastAPI, so it runs its own server; a small thread redraws the
+chosen live session ~20 times a second (floor, walls, obstacles, target, the e-puck with a
+heading arrow, its trail, the field's 36 activations as bars fanned round the robot, a ghost
+robot) and updates a u(x) plot with both cue inputs. The GUI acts through the same
+``LiveSession.command`` as the sockets. One selection is shared by everyone looking at the
+console (it is a therapist's tool, normally one at a time). No share URL is ever requested.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import numpy as np
+import viser
+from viser import uplot
+
+from app.live import LiveSession, LiveSessions
+from game.profiles import BUILTIN_NAMES, builtin_profile
+
+REDRAW_HZ = 20
+BAR_RADIUS_M = 0.07  # the field's bars stand on a ring this far from the robot's centre
+NONE = "(no live session)"
+
+# The camera: from the south (the arena's -y side), 60 degrees above the floor, a 40 degree
+# vertical field of view, far enough back that the arena fills most of the part of a 16:10
+# window the GUI panel leaves free (its left three quarters), the arena shifted left to match.
+# FILL is the fraction of the (flat, perspective-free) estimate; 0.65 was checked on the
+# browser test's 1280 x 800 screenshot (docs/screenshot-viser.png): walls in view, ~75 % filled.
+CAMERA_ELEVATION_DEG = 60.0
+CAMERA_FOV_DEG = 40.0
+VIEW_ASPECT = 1.6
+FREE_WIDTH = 0.75  # of the canvas, left of the GUI panel
+FILL = 0.65
+DEFAULT_ARENA = (-0.5, -0.3, 1.0, 1.0)  # (xmin, ymin, xmax, ymax): the largest built-in level's
+
+
+def camera_for(bounds: tuple[float, float, float, float]) -> tuple[tuple[float, float, float], tuple[float, float, float], float]:
+    """(position, look_at, vertical fov in radians) that frame an arena with these bounds."""
+    xmin, ymin, xmax, ymax = bounds
+    w, h = xmax - xmin, ymax - ymin
+    elevation, fov = math.radians(CAMERA_ELEVATION_DEG), math.radians(CAMERA_FOV_DEG)
+    tan_v = math.tan(fov / 2)
+    tan_h = tan_v * VIEW_ASPECT
+    # across: the width in the free part of the view; up the screen: the depth, foreshortened
+    distance = max(w / (2 * FREE_WIDTH * FILL * tan_h), h * math.sin(elevation) / (2 * FILL * tan_v))
+    shift = (1 - FREE_WIDTH) * distance * tan_h  # move the view's centre right: the arena sits left
+    look_at = ((xmin + xmax) / 2 + shift, (ymin + ymax) / 2, 0.0)
+    position = (look_at[0], look_at[1] - distance * math.cos(elevation), distance * math.sin(elevation))
+    return position, look_at, fov
+
+
+def _yaw(deg: float) -> tuple[float, float, float, float]:
+    half = math.radians(deg) / 2
+    return (math.cos(half), 0.0, 0.0, math.sin(half))
+
+
+class ViserConsole:
+    def __init__(self, live: LiveSessions, host: str = "127.0.0.1", port: int = 8080) -> None:
+        self.live = live
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.url = f"http://{'localhost' if host in ('127.0.0.1', '::1') else host}:{self.server.get_port()}/"
+        self.current: LiveSession | None = None
+        self._drawn_layout: tuple | None = None
+        self._nodes: dict | None = None
+        self._stop = threading.Event()
+        self._camera_bounds: tuple[float, float, float, float] | None = None
+        self._fit_camera(DEFAULT_ARENA)
+        self.server.on_client_connect(self._on_connect)
+        self._build_gui()
+        self.server.scene.on_click()(self._on_click)
+        self.thread = threading.Thread(target=self._run, name="bindbot-viser", daemon=True)
+        self.thread.start()
+
+    # -------------------------------------------------------------- camera
+    def _fit_camera(self, bounds: tuple[float, float, float, float]) -> None:
+        """Frame this arena: for clients that connect from now on (and their "Reset View"), and
+        move the cameras of those already here (only when the arena's size changes)."""
+        if bounds == self._camera_bounds:
+            return
+        self._camera_bounds = bounds
+        position, look_at, fov = camera_for(bounds)
+        camera = self.server.initial_camera
+        camera.up = (0.0, 0.0, 1.0)
+        camera.fov = fov
+        camera.look_at = look_at
+        camera.position = position
+        for client in list(self.server.get_clients().values()):
+            self._aim(client)
+
+    def _aim(self, client) -> None:
+        if self._camera_bounds is None:
+            return
+        position, look_at, fov = camera_for(self._camera_bounds)
+        try:
+            with client.atomic():
+                client.camera.up_direction = (0.0, 0.0, 1.0)
+                client.camera.fov = fov
+                client.camera.position = position  # (this setter drags look_at along: set it after)
+                client.camera.look_at = look_at
+        except Exception:  # a client leaving meanwhile
+            pass
+
+    def _on_connect(self, client) -> None:
+        self._aim(client)
+
+    # -------------------------------------------------------------- GUI
+    def _build_gui(self) -> None:
+        gui = self.server.gui
+        gui.add_markdown("**bindbot console** — click the floor to place the target")
+        self.choose = gui.add_dropdown("Live session", [NONE], initial_value=NONE)
+        self.profile = gui.add_dropdown("Profile", list(BUILTIN_NAMES), initial_value="typical")
+        self.visual = gui.add_slider("Visual delay (s)", min=0.0, max=3.0, step=0.05, initial_value=0.0)
+        self.proprio = gui.add_slider("Proprio delay (s)", min=0.0, max=3.0, step=0.05, initial_value=0.0)
+        self.window = gui.add_slider("Window (s)", min=0.05, max=2.0, step=0.05, initial_value=0.5)
+        self.ghost = gui.add_dropdown("Ghost robot", ["(none)", *BUILTIN_NAMES], initial_value="(none)")
+        go, stop, reset = gui.add_button("Go"), gui.add_button("Stop"), gui.add_button("Reset")
+        self.status = gui.add_markdown("")
+        x = np.arange(36, dtype=float) * 5.0
+        zeros = np.zeros(36)
+        self.plot = gui.add_uplot(
+            (x, zeros, zeros, zeros),
+            (uplot.Series(label="heading (deg)"), uplot.Series(label="u", stroke="black", width=2), uplot.Series(label="visual", stroke="orange"), uplot.Series(label="proprio", stroke="teal")),
+            title="u(x) and the two cue inputs",
+            # x is the heading in degrees (0..175), not uPlot's default time axis
+            scales={"x": uplot.Scale(time=False, auto=False, range=(0.0, 175.0)), "y": uplot.Scale(auto=True)},
+            axes=(uplot.Axis(label="heading (deg)", incrs=(15.0, 30.0, 45.0, 90.0)), uplot.Axis(label="activation")),
+            aspect=1.6,
+        )
+
+        self.choose.on_update(lambda _: self._select())
+        self.profile.on_update(lambda _: self._command({"profile": self.profile.value}))
+        self.visual.on_update(lambda _: self._command({"tune": {"visual_delay_s": float(self.visual.value)}}))
+        self.proprio.on_update(lambda _: self._command({"tune": {"proprio_delay_s": float(self.proprio.value)}}))
+        self.window.on_update(lambda _: self._command({"tune": {"window_s": float(self.window.value)}}))
+        self.ghost.on_update(lambda _: self._set_ghost())
+        go.on_click(lambda _: self._command({"go": True}))
+        stop.on_click(lambda _: self._command({"stop": True}))
+        reset.on_click(lambda _: self._command({"reset": True}))
+
+    def _command(self, command: dict) -> None:
+        live = self.current
+        if live is None or live.session.closed:
+            return
+        try:
+            live.command(command)
+            self.status.content = ""
+        except Exception as error:  # a refused value shows in the panel; the console carries on
+            self.status.content = f"*{error}*"
+
+    def _set_ghost(self) -> None:
+        if self.current is not None:
+            name = self.ghost.value
+            self.current.set_ghost(None if name == "(none)" else builtin_profile(name))
+
+    def _select(self) -> None:
+        value = self.choose.value
+        self.current = next((live for live in self.live.all() if self._label(live) == value), None)
+        self._drawn_layout = None
+        if self.current is not None:
+            profile = self.current.session.profile
+            self.visual.value, self.proprio.value, self.window.value = profile.visual_delay_s, profile.proprio_delay_s, profile.window_s
+
+    def _on_click(self, event) -> None:
+        # where the click's ray meets the floor (z = 0) is where the target goes
+        live = self.current
+        if live is None or event.ray_origin is None or event.ray_direction is None:
+            return
+        (ox, oy, oz), (dx, dy, dz) = event.ray_origin, event.ray_direction
+        if abs(dz) < 1e-9 or -oz / dz < 0:
+            return
+        t = -oz / dz
+        x, y = ox + t * dx, oy + t * dy
+        with live.lock:
+            targets = [i for i, item in live.session.layout.items.items() if item.kind == "target"]
+        command = {"move": {"id": targets[0], "x": round(x, 3), "y": round(y, 3)}} if targets else {"place": {"kind": "target", "x": round(x, 3), "y": round(y, 3)}}
+        self._command(command)
+
+    @staticmethod
+    def _label(live: LiveSession) -> str:
+        return f"#{live.id} {live.child or ''} {live.session.level.name} ({live.code})"
+
+    # -------------------------------------------------------------- drawing
+    def _run(self) -> None:
+        while not self._stop.wait(1.0 / REDRAW_HZ):
+            try:
+                self._refresh_choices()
+                if self.current is not None:
+                    self._draw(self.current)
+            except Exception:  # a session ending mid-draw: next round
+                time.sleep(0.2)
+
+    def _refresh_choices(self) -> None:
+        options = [self._label(live) for live in self.live.all()] or [NONE]
+        if tuple(options) != tuple(self.choose.options):
+            self.choose.options = options
+        if self.current is None or self.current.session.closed or self._label(self.current) not in options:
+            if self.choose.value != options[0]:
+                self.choose.value = options[0]
+            self._select()
+
+    def _draw(self, live: LiveSession) -> None:
+        scene = self.server.scene
+        with live.lock:
+            snap = live.session.snapshot()
+            ghost = live.ghost.snapshot(events_from=len(live.ghost.events)) if live.ghost is not None else None
+            level = live.session.level
+            angles = live.session.sim.space.angles_deg.copy()
+        layout = (level.name, tuple((i["id"], i["kind"], i["x"], i["y"], i.get("collected")) for i in snap["items"]))
+        if layout != self._drawn_layout:
+            self._draw_static(level, snap["items"])
+            self._drawn_layout = layout
+        robot = snap["robot"]
+        nodes = self._moving_nodes(angles)
+        nodes["robot"].position = (robot["x"], robot["y"], 0.025)
+        heading = math.radians(robot["heading_deg"])
+        tip = (robot["x"] + 0.08 * math.cos(heading), robot["y"] + 0.08 * math.sin(heading), 0.06)
+        nodes["heading"].points = np.array([[[robot["x"], robot["y"], 0.06], tip]])
+        trail = np.array(snap["trail"], dtype=float)
+        if len(trail) >= 2:
+            points = np.column_stack([trail, np.full(len(trail), 0.003)])
+            nodes["trail"].points = np.stack([points[:-1], points[1:]], axis=1)
+            nodes["trail"].visible = True
+        else:
+            nodes["trail"].visible = False
+        u = np.array(snap["field"]["u"])
+        act = 1.0 / (1.0 + np.exp(-u))
+        for bar, angle, level_j in zip(nodes["bars"], angles, act):
+            a = math.radians(float(angle))
+            height = 0.005 + 0.15 * float(level_j)
+            bar.dimensions = (0.012, 0.006, height)
+            bar.position = (robot["x"] + BAR_RADIUS_M * math.cos(a), robot["y"] + BAR_RADIUS_M * math.sin(a), height / 2)
+            bar.opacity = 0.35 + 0.6 * float(level_j)
+        if ghost is not None:
+            g = ghost["robot"]
+            nodes["ghost"].position = (g["x"], g["y"], 0.025)
+        nodes["ghost"].visible = ghost is not None
+        x = np.asarray(angles, dtype=float)
+        self.plot.data = (x, u, np.array(snap["field"]["visual"]), np.array(snap["field"]["proprio"]))
+        self.status.content = f"state **{snap['state']}** · profile **{snap['profile']}** · stars {snap['score']['stars']} · bumps {snap['bumps']}"
+
+    def _moving_nodes(self, angles: np.ndarray) -> dict:
+        """The robot, its heading arrow, trail, field bars and the ghost: made once and then moved
+        (re-adding a node of the same name each frame does not move it in the browser)."""
+        if self._nodes is None:
+            scene = self.server.scene
+            self._nodes = {
+                "robot": scene.add_cylinder("/robot", radius=0.037, height=0.05, color=(240, 240, 240)),
+                "heading": scene.add_line_segments("/robot_heading", np.zeros((1, 2, 3)), colors=(217, 72, 15), thickness=0.012),
+                "trail": scene.add_line_segments("/trail", np.zeros((1, 2, 3)), colors=(108, 142, 191), thickness=0.006, visible=False),
+                "bars": [
+                    scene.add_box(f"/field/bar{j:02d}", color=(32, 140, 120), dimensions=(0.012, 0.006, 0.005), wxyz=_yaw(float(angle)))
+                    for j, angle in enumerate(angles)
+                ],
+                "ghost": scene.add_cylinder("/ghost", radius=0.037, height=0.05, color=(150, 150, 150), opacity=0.4, visible=False),
+            }
+        return self._nodes
+
+    def _draw_static(self, level, items: list[dict]) -> None:
+        scene = self.server.scene
+        a = level.arena
+        self._fit_camera((a.xmin, a.ymin, a.xmax, a.ymax))
+        w, h = a.xmax - a.xmin, a.ymax - a.ymin
+        cx, cy = (a.xmin + a.xmax) / 2, (a.ymin + a.ymax) / 2
+        scene.add_box("/floor", color=(250, 246, 232), dimensions=(w, h, 0.002), position=(cx, cy, -0.001))
+        for name, (px, py, dx, dy) in {
+            "s": (cx, a.ymin, w, 0.01), "n": (cx, a.ymax, w, 0.01), "w": (a.xmin, cy, 0.01, h), "e": (a.xmax, cy, 0.01, h)
+        }.items():
+            scene.add_box(f"/walls/{name}", color=(31, 42, 68), dimensions=(dx, dy, 0.05), position=(px, py, 0.025))
+        for old in list(getattr(self, "_item_nodes", [])):
+            try:
+                scene.remove_by_name(old)
+            except Exception:
+                pass
+        self._item_nodes = []
+        for item in items:
+            if item.get("collected"):
+                continue
+            name = f"/items/{item['id']}"
+            if item["kind"] == "box":
+                scene.add_box(name, color=(47, 93, 138), dimensions=(item["width"], item["height"], 0.05), position=(item["x"], item["y"], 0.025), wxyz=_yaw(item.get("angle_deg", 0.0)))
+            elif item["kind"] == "circle":
+                scene.add_cylinder(name, radius=item["radius"], height=0.05, color=(47, 93, 138), position=(item["x"], item["y"], 0.025))
+            else:
+                scene.add_icosphere(name, radius=max(item["radius"], 0.02), color=(242, 183, 5), position=(item["x"], item["y"], 0.03))
+            self._item_nodes.append(name)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self.thread.join(timeout=5)
+        self.server.stop()

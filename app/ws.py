@@ -1,0 +1,147 @@
+"""The WebSocket endpoints: ``/ws/play/{code}`` (the child's page, by play code) and
+``/ws/sessions/{id}`` (a logged-in therapist's own session).
+
+Server -> client, JSON text: one ``hello`` (the level, the field's axis, the limits), then a
+``frame`` 30 times a second, ``ack`` / ``refused`` / ``error`` for each command, ``closed``
+when the session ends. Client -> server: a command (``{"go": true}``) or an envelope with a
+reference echoed back (``{"ref": 7, "command": {"go": true}}``). See docs/web.md.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from typing import Any
+
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+
+from app.auth import websocket_user
+from app.live import LiveSession, LiveSessions, RateLimiter, Refused, Watcher
+from game.validation import GameError
+
+router = APIRouter()
+
+# close codes (4000-4999 are the application's): the page shows a calm message for each
+CLOSE_NOT_FOUND = 4404
+CLOSE_UNAUTHORIZED = 4401
+CLOSE_FULL = 4503
+
+
+@router.websocket("/ws/play/{code}")
+async def play_socket(websocket: WebSocket, code: str) -> None:
+    live = websocket.app.state.live.by_code(code)
+    await websocket.accept()
+    if live is None or live.session.closed:
+        await _refuse(websocket, "no game with this code", CLOSE_NOT_FOUND)
+        return
+    await _serve(websocket, live, child=True)
+
+
+@router.websocket("/ws/sessions/{session_id}")
+async def session_socket(websocket: WebSocket, session_id: int) -> None:
+    user = websocket_user(websocket)
+    await websocket.accept()
+    if user is None:
+        await _refuse(websocket, "log in first", CLOSE_UNAUTHORIZED)
+        return
+    live = websocket.app.state.live.get(session_id)
+    if live is None or live.owner != user:
+        await _refuse(websocket, f"no live session {session_id}", CLOSE_NOT_FOUND)
+        return
+    await _serve(websocket, live, child=False)
+
+
+async def _refuse(websocket: WebSocket, message: str, code: int) -> None:
+    await websocket.send_text(json.dumps({"type": "error", "error": message}))
+    await websocket.close(code=code, reason=message[:120])
+
+
+async def _serve(websocket: WebSocket, live: LiveSession, *, child: bool) -> None:
+    live_sessions: LiveSessions = websocket.app.state.live
+    limits = live_sessions.limits
+    try:
+        watcher = live_sessions.watch(live)
+    except Refused as refusal:
+        await _refuse(websocket, str(refusal), CLOSE_FULL)
+        return
+    send_lock = asyncio.Lock()
+
+    async def send(data: dict[str, Any] | str) -> None:
+        async with send_lock:  # frames and replies come from two tasks
+            await websocket.send_text(data if isinstance(data, str) else json.dumps(data, separators=(",", ":")))
+
+    with live.lock:
+        described = live.session.describe()
+    if child:
+        described.pop("profile", None)  # the child's page has no use for the settings
+    await send({"type": "hello", "session": None if child else live.id, "code": live.code, **described, "fps": live_sessions.fps, "limits": limits.to_json(), "role": "child" if child else "therapist"})
+
+    sender = asyncio.create_task(_send_frames(watcher, send))
+    try:
+        await _receive_commands(websocket, live, child, limits, send, sender)
+    except WebSocketDisconnect:
+        pass
+    finally:
+        sender.cancel()
+        live_sessions.unwatch(watcher)
+        try:
+            await sender
+        except (asyncio.CancelledError, Exception):
+            pass
+
+
+async def _send_frames(watcher: Watcher, send) -> None:
+    while True:
+        frame = await watcher.next_frame()
+        await send(frame)
+        if watcher.live.session.closed:
+            await send({"type": "closed", "reason": "the session has ended"})
+            return
+
+
+async def _receive_commands(websocket: WebSocket, live: LiveSession, child: bool, limits, send, sender: asyncio.Task) -> None:
+    limiter = RateLimiter(limits.commands_per_second, limits.command_burst)
+    while True:
+        receive = asyncio.ensure_future(websocket.receive())
+        done, _ = await asyncio.wait({receive, sender}, return_when=asyncio.FIRST_COMPLETED)
+        if receive not in done:  # the session ended and its last frame went out
+            receive.cancel()
+            await websocket.close(code=1000, reason="the session has ended")
+            return
+        message = receive.result()
+        if message["type"] == "websocket.disconnect":
+            raise WebSocketDisconnect(message.get("code", 1000))
+        text = message.get("text")
+        if text is None:
+            await send({"type": "error", "error": "send commands as JSON text"})
+            continue
+        size = len(text.encode())
+        if size > limits.max_message_bytes:
+            await send({"type": "error", "error": f"message too large ({size} bytes; the limit is {limits.max_message_bytes})"})
+            continue
+        if not limiter.allow():
+            await send({"type": "error", "error": f"too many commands (at most {limits.commands_per_second:g} a second); this one was ignored"})
+            continue
+        await send(_handle(live, text, child))
+
+
+def _handle(live: LiveSession, text: str, child: bool) -> dict[str, Any]:
+    ref: Any = None
+    try:
+        data = json.loads(text)
+    except ValueError as error:
+        return {"type": "error", "ref": None, "field": None, "error": f"not JSON: {error}"}
+    if isinstance(data, dict) and "command" in data:
+        ref = data.get("ref")
+        if not isinstance(ref, (int, str, type(None))) or set(data) - {"ref", "command"}:
+            return {"type": "error", "ref": None, "field": None, "error": "an envelope has only \"ref\" (a number or string) and \"command\""}
+        data = data["command"]
+    try:
+        events = live.command(data, child=child)
+    except GameError as error:
+        where, _, what = str(error).partition(": ")
+        return {"type": "error", "ref": ref, "field": where if what else None, "error": str(error)}
+    refused = [event for event in events if event["type"] == "refused"]
+    if refused:
+        return {"type": "refused", "ref": ref, "reason": refused[0]["reason"], "events": events}
+    return {"type": "ack", "ref": ref, "events": events}

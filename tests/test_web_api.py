@@ -1,0 +1,236 @@
+"""The REST API: validation (422 naming the field, nothing changed), login (401, rate limit),
+and each therapist seeing only their own records (404 for anyone else's)."""
+
+from __future__ import annotations
+
+import pytest
+from fastapi.testclient import TestClient
+
+from app.cli import main
+from app.web import Settings, create_app
+from web_fixtures import PASSWORD, add_therapist
+
+
+@pytest.fixture
+def app(database_url):
+    add_therapist(database_url, "ana")
+    add_therapist(database_url, "ben")
+    return create_app(Settings(database_url=database_url))
+
+
+def login(app, name: str, enter: bool = True) -> TestClient:
+    # only the first client enters (runs the app's lifespan); others share the running app
+    client = TestClient(app)
+    if enter:
+        client.__enter__()
+    response = client.post("/api/login", json={"username": name, "password": PASSWORD})
+    assert response.status_code == 200, response.text
+    return client
+
+
+@pytest.fixture
+def ana(app):
+    client = login(app, "ana")
+    yield client
+    client.__exit__(None, None, None)
+
+
+def test_health_and_docs(app):
+    with TestClient(app) as client:
+        assert client.get("/api/health").json() == {"status": "ok"}
+        assert client.get("/docs").status_code == 200
+        assert "/api/sessions" in client.get("/openapi.json").json()["paths"]
+
+
+PROTECTED = [
+    ("get", "/api/me"),
+    ("get", "/api/children"),
+    ("post", "/api/children"),
+    ("get", "/api/children/C-1"),
+    ("delete", "/api/children/C-1"),
+    ("get", "/api/children/C-1/export"),
+    ("get", "/api/profiles"),
+    ("post", "/api/profiles"),
+    ("get", "/api/levels"),
+    ("get", "/api/sessions"),
+    ("post", "/api/sessions"),
+    ("get", "/api/sessions/1"),
+    ("post", "/api/sessions/1/commands"),
+    ("post", "/api/sessions/1/end"),
+    ("get", "/api/sessions/1/summary.png"),
+]
+
+
+@pytest.mark.parametrize("method, path", PROTECTED)
+def test_protected_routes_need_a_login(app, method, path):
+    with TestClient(app) as client:
+        response = client.request(method, path, json={})
+        assert response.status_code == 401, (path, response.text)
+
+
+def test_no_default_account_and_wrong_password(app):
+    with TestClient(app) as client:
+        assert client.post("/api/login", json={"username": "admin", "password": "admin"}).status_code == 401
+        assert client.post("/api/login", json={"username": "ana", "password": "wrong password"}).status_code == 401
+        assert client.get("/api/me").status_code == 401
+
+
+def test_login_cookie_is_http_only(app):
+    with TestClient(app) as client:
+        response = client.post("/api/login", json={"username": "ana", "password": PASSWORD})
+        cookie = response.headers["set-cookie"].lower()
+        assert "httponly" in cookie and "samesite=strict" in cookie
+        assert client.get("/api/me").json()["username"] == "ana"
+        client.post("/api/logout")
+        assert client.get("/api/me").status_code == 401
+
+
+def test_login_attempts_are_rate_limited(app):
+    with TestClient(app) as client:
+        for _ in range(5):
+            assert client.post("/api/login", json={"username": "ana", "password": "nope nope"}).status_code == 401
+        response = client.post("/api/login", json={"username": "ana", "password": PASSWORD})
+        assert response.status_code == 429  # even the right password waits now
+        assert int(response.headers["retry-after"]) > 0
+
+
+def _error(response) -> str:
+    assert response.status_code == 422, response.text
+    return response.json()["error"]
+
+
+def test_bad_child_is_422_and_adds_nothing(ana):
+    assert "code" in _error(ana.post("/api/children", json={"code": "has space", "nickname": "Kim"}))
+    assert "nickname" in _error(ana.post("/api/children", json={"code": "C-1", "nickname": "x" * 41}))
+    assert "name" in _error(ana.post("/api/children", json={"code": "C-1", "name": "Real Name"}))
+    assert ana.get("/api/children").json() == []
+
+
+def test_bad_session_bodies_are_422_and_record_nothing(ana):
+    assert "body.profile.visual_delay_s" in _error(ana.post("/api/sessions", json={"profile": {"visual_delay_s": 9.0}}))
+    assert "body.level" in _error(ana.post("/api/sessions", json={"level": "no-such-level"}))
+    assert "seed" in _error(ana.post("/api/sessions", json={"seed": -1}))
+    assert "body.level" in _error(ana.post("/api/sessions", json={"level": {"name": "x", "arena": {"xmin": 0, "ymin": 0, "xmax": 0.1, "ymax": 1}}}))
+    assert ana.get("/api/sessions").json() == []
+    assert ana.get("/api/sessions/live").json() == []
+
+
+def test_bad_profile_is_422_and_stores_nothing(ana):
+    assert "window_s" in _error(ana.post("/api/profiles", json={"name": "slow", "window_s": 0.0}))
+    assert "name" in _error(ana.post("/api/profiles", json={"name": "typical"}))
+    assert ana.get("/api/profiles").json()["custom"] == []
+    assert ana.post("/api/profiles", json={"name": "slow-vision", "visual_delay_s": 0.6}).status_code == 201
+    assert [p["name"] for p in ana.get("/api/profiles").json()["custom"]] == ["slow-vision"]
+
+
+def test_bad_command_is_422_and_changes_nothing(ana):
+    started = ana.post("/api/sessions", json={"level": "reach-the-star"}).json()
+    before = ana.app.state.live.get(started["id"]).session.snapshot()["items"]
+    error = _error(ana.post(f"/api/sessions/{started['id']}/commands", json={"place": {"kind": "target", "x": 99.0, "y": 0.2}}))
+    assert error.startswith("body.place.x")
+    assert "go" in _error(ana.post(f"/api/sessions/{started['id']}/commands", json={"go": True, "stop": True}))
+    assert ana.app.state.live.get(started["id"]).session.snapshot()["items"] == before
+    assert ana.app.state.live.get(started["id"]).session.state == "ready"
+
+
+def test_a_session_from_start_to_summary(ana):
+    assert ana.post("/api/children", json={"code": "C-0042", "nickname": "Sky"}).status_code == 201
+    started = ana.post("/api/sessions", json={"child": "C-0042", "level": "reach-the-star", "profile": "visual-delayed", "seed": 3})
+    assert started.status_code == 201, started.text
+    session = started.json()
+    assert session["play_url"] == f"/play/{session['code']}" and session["profile"] == "visual-delayed"
+    # the play code opens the game without a login
+    child = TestClient(ana.app)  # no cookie; not entered, so the app's lifespan is not run twice
+    info = child.get(f"/api/play/{session['code']}").json()
+    assert info["level"]["name"] == "reach-the-star" and len(info["field_angles_deg"]) == 36
+    assert "profile" not in info
+    assert child.get("/api/play/NOPE1234").status_code == 404
+    assert child.get(f"/api/sessions/{session['id']}").status_code == 401
+    events = ana.post(f"/api/sessions/{session['id']}/commands", json={"tune": {"visual_delay_s": 0.25}}).json()["events"]
+    assert events[0]["type"] == "profile_changed" and events[0]["settings"]["visual_delay_s"] == 0.25
+    assert ana.post(f"/api/sessions/{session['id']}/commands", json={"go": True}).json()["events"][0]["type"] == "started"
+    summary = ana.post(f"/api/sessions/{session['id']}/end").json()["summary"]
+    assert summary["level"] == "reach-the-star"
+    record = ana.get(f"/api/sessions/{session['id']}").json()
+    assert record["state"] == "finished" and record["live"] is None
+    picture = ana.get(f"/api/sessions/{session['id']}/summary.png")
+    assert picture.status_code == 200 and picture.content[:8] == b"\x89PNG\r\n\x1a\n"
+    progress = ana.get("/api/children/C-0042/progress").json()
+    assert progress["finished"] == 1
+    exported = ana.get("/api/children/C-0042/export").json()
+    assert exported["child"]["code"] == "C-0042" and len(exported["sessions"]) == 1
+    deleted = ana.delete("/api/children/C-0042").json()
+    assert deleted["sessions"] == 1
+    assert ana.get("/api/children/C-0042").status_code == 404
+
+
+def test_two_therapists_cannot_see_each_others_records(app, ana):
+    ana.post("/api/children", json={"code": "C-7", "nickname": "Mo"})
+    ana.post("/api/profiles", json={"name": "anas-profile", "proprio_delay_s": 0.4})
+    session = ana.post("/api/sessions", json={"child": "C-7"}).json()
+    ben = login(app, "ben", enter=False)
+    try:
+        assert ben.get("/api/children").json() == []
+        assert ben.get("/api/sessions").json() == []
+        assert ben.get("/api/sessions/live").json() == []
+        for method, path in [
+            ("get", "/api/children/C-7"),
+            ("get", "/api/children/C-7/export"),
+            ("get", "/api/children/C-7/progress"),
+            ("delete", "/api/children/C-7"),
+            ("get", f"/api/sessions/{session['id']}"),
+            ("get", f"/api/sessions/{session['id']}/export"),
+            ("get", f"/api/sessions/{session['id']}/summary.png"),
+            ("post", f"/api/sessions/{session['id']}/end"),
+            ("get", "/api/profiles/anas-profile"),
+        ]:
+            assert ben.request(method, path).status_code == 404, path
+        assert ben.post(f"/api/sessions/{session['id']}/commands", json={"go": True}).status_code == 404
+        assert ben.post("/api/sessions", json={"child": "C-7"}).status_code == 404
+        assert ben.post("/api/sessions", json={"profile": "anas-profile"}).status_code == 422
+        # nothing of ana's changed
+        assert ana.get("/api/children/C-7").status_code == 200
+        assert ana.app.state.live.get(session["id"]).session.state == "ready"
+    finally:
+        ben.close()
+
+
+def test_live_session_limit_is_a_clear_refusal(database_url):
+    from app.live import Limits
+
+    add_therapist(database_url, "ana")
+    app = create_app(Settings(database_url=database_url, limits=Limits(max_live_sessions=2)))
+    client = login(app, "ana")
+    try:
+        assert client.post("/api/sessions", json={}).status_code == 201
+        assert client.post("/api/sessions", json={}).status_code == 201
+        refused = client.post("/api/sessions", json={})
+        assert refused.status_code == 503 and "limit" in refused.json()["detail"]
+        assert len(client.get("/api/sessions").json()) == 2  # the refused one left no record
+    finally:
+        client.__exit__(None, None, None)
+
+
+def test_therapist_create_command(tmp_path, capsys):
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    secret = tmp_path / "pw"
+    secret.write_text("a long enough password\n")
+    assert main(["therapist", "create", "dana", "--password-file", str(secret), "--database", url]) == 0
+    assert main(["therapist", "create", "dana", "--password-file", str(secret), "--database", url]) == 2
+    assert "exists already" in capsys.readouterr().err
+    short = tmp_path / "short"
+    short.write_text("short\n")
+    assert main(["therapist", "create", "eve", "--password-file", str(short), "--database", url]) == 2
+    app = create_app(Settings(database_url=url))
+    with TestClient(app) as client:
+        assert client.post("/api/login", json={"username": "dana", "password": "a long enough password"}).status_code == 200
+        assert client.post("/api/login", json={"username": "eve", "password": "short"}).status_code == 401
+    from game.store import Store
+    from sqlalchemy import select
+    from game.store.models import Therapist
+
+    store = Store(url)
+    with store.transaction() as db:
+        digest = db.scalar(select(Therapist.password_hash).where(Therapist.username == "dana"))
+    store.close()
+    assert digest.startswith("$argon2id$") and "a long enough password" not in digest

@@ -1,0 +1,123 @@
+"""The pages in a real browser (Playwright + Debian's Chromium, headless): the child's flow, the
+therapist's flow and the viser console. Each writes its screenshot into docs/."""
+
+from __future__ import annotations
+
+import pytest
+
+from browser_support import DOCS, browser_page, client_point, drag, needs_chromium
+from web_fixtures import PASSWORD, add_therapist, live_server
+
+pytestmark = needs_chromium
+
+
+@pytest.fixture
+def database(tmp_path):
+    url = f"sqlite:///{tmp_path / 'browser.db'}"
+    add_therapist(url, "ana")
+    return url
+
+
+def centre(page, selector: str) -> tuple[float, float]:
+    box = page.locator(selector).bounding_box()
+    return (box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+
+
+def test_child_drags_a_star_and_a_block_presses_go_and_earns_stars(database):
+    with live_server(database) as server:
+        client = server.login("ana")
+        session = client.post("/api/sessions", json={"level": "free-play", "seed": 2}).json()
+        with browser_page() as page:
+            page.goto(f"{server.url}/play/{session['code']}")
+            page.wait_for_function("window.bindbot && window.bindbot.frame !== null")
+            drag(page, centre(page, "#star"), client_point(page, 0.45, 0.05))
+            page.wait_for_function("window.bindbot.frame.items.some(i => i.kind === 'target')")
+            drag(page, centre(page, "#block"), client_point(page, 0.2, 0.4))
+            page.wait_for_function("window.bindbot.frame.items.some(i => i.kind === 'box')")
+            items = page.evaluate("window.bindbot.frame.items")
+            star = next(i for i in items if i["kind"] == "target")
+            assert abs(star["x"] - 0.45) < 0.02 and abs(star["y"] - 0.05) < 0.02
+            # drag the block somewhere else: a move
+            box = next(i for i in items if i["kind"] == "box")
+            drag(page, client_point(page, box["x"], box["y"]), client_point(page, 0.1, 0.5))
+            page.wait_for_function("window.bindbot.frame.items.some(i => i.kind === 'box' && Math.abs(i.y - 0.5) < 0.02)")
+            page.click("#go")
+            page.wait_for_function("window.bindbot.frame.state === 'running'")
+            page.wait_for_function("window.bindbot.frame.robot.x > 0.2", timeout=30_000)
+            page.screenshot(path=str(DOCS / "screenshot-child.png"))
+            page.wait_for_selector("#done.shown", timeout=40_000)
+            stars = page.evaluate("window.bindbot.frame.score.stars")
+            assert stars >= 1 and page.locator("#stars").inner_text().count("★") == 3
+            assert page.evaluate("window.bindbot.frame.state") == "reached"
+            page.click("#play-again")
+            page.wait_for_function("window.bindbot.frame.state === 'ready'")
+            assert not page.locator("#done").is_visible()
+
+
+def test_an_unknown_play_code_gets_a_calm_message(database):
+    with live_server(database) as server, browser_page() as page:
+        page.goto(f"{server.url}/play/NOSUCH99")
+        page.wait_for_function("document.getElementById('title').textContent.includes('not open')")
+        assert page.locator("#go").is_disabled()
+
+
+def test_therapist_logs_in_adds_a_child_starts_a_session_and_changes_its_profile_live(database):
+    with live_server(database) as server, browser_page(1280, 1100) as page:
+        page.goto(f"{server.url}/therapist")
+        page.fill("#username", "ana")
+        page.fill("#password", "wrong password")
+        page.click("#login button")
+        page.wait_for_selector("#login-error:has-text('wrong')")
+        page.fill("#password", PASSWORD)
+        page.click("#login button")
+        page.wait_for_selector("#app:not([hidden])")
+        page.fill("#child-code", "C-0042")
+        page.fill("#child-nickname", "Sky")
+        page.click("#add-child button")
+        page.wait_for_selector("#children td:has-text('C-0042')")
+        page.select_option("#start-child", "C-0042")
+        page.select_option("#start-level", "around-the-block")
+        page.select_option("#start-profile", "typical")
+        page.click("#start button")
+        page.wait_for_function("window.bindbot.frame && window.bindbot.frame.profile === 'typical'")
+        code = page.evaluate("window.bindbot.live.code")
+        assert page.locator("#play-link").get_attribute("href").endswith(f"/play/{code}")
+        page.click("#live-go")
+        page.wait_for_function("window.bindbot.frame.state === 'running'")
+        page.select_option("#live-profile-select", "visual-delayed")
+        page.wait_for_function("window.bindbot.frame.profile === 'visual-delayed'")
+        assert page.locator("#vd").input_value() == "1"
+        page.locator("#win").fill("1")  # a slider: fires input and change
+        page.wait_for_function("document.getElementById('live-events').textContent.includes('profile_changed')")
+        live = server.app.state.live.get(page.evaluate("window.bindbot.live.id"))
+        page.wait_for_function("window.bindbot.frame.robot.x > 0.05", timeout=20_000)
+        assert live.session.profile.visual_delay_s == 1.0 and live.session.profile.window_s == 1.0
+        assert live.session.state == "running" and live.child == "C-0042"
+        page.screenshot(path=str(DOCS / "screenshot-therapist.png"), full_page=True)
+
+
+def test_viser_console_renders_the_live_session(database):
+    from app.server_bench import free_port
+
+    with live_server(database, viser_port=free_port()) as server, browser_page(1280, 800) as page:
+        client = server.login("ana")
+        session = client.post("/api/sessions", json={"level": "around-the-block"}).json()
+        assert session["viser_url"]
+        client.post(f"/api/sessions/{session['id']}/commands", json={"go": True})
+        console = server.app.state.console
+        page.goto(session["viser_url"])
+        page.wait_for_selector("canvas", timeout=30_000)
+        page.wait_for_timeout(4000)  # the console picks the session and draws it
+        assert console.current is not None and console.current.id == session["id"]
+        shot = page.screenshot(path=str(DOCS / "screenshot-viser.png"))
+        from io import BytesIO
+
+        from PIL import Image
+
+        pixels = Image.open(BytesIO(shot)).convert("RGB").resize((64, 40))
+        colours = {pixels.getpixel((x, y)) for x in range(64) for y in range(40)}
+        assert len(colours) > 20, "the console looks blank"
+        # a GUI change reaches the live session
+        console.window.value = 1.0
+        page.wait_for_timeout(300)
+        assert server.app.state.live.get(session["id"]).session.profile.window_s == 1.0

@@ -1,0 +1,255 @@
+"""The WebSocket stream against a real uvicorn on a free port: frame rate, commands taking
+effect in the next frames, error frames that leave the stream going, and a slow reader that
+does not hold up anyone else."""
+
+from __future__ import annotations
+
+import asyncio
+import base64
+import json
+import os
+import socket
+import time
+
+import pytest
+from websockets.sync.client import connect
+
+from app.live import LiveSession, Watcher
+from game.levels import builtin_level
+from game.profiles import builtin_profile
+from web_fixtures import add_therapist, live_server
+
+
+@pytest.fixture
+def server(tmp_path):
+    url = f"sqlite:///{tmp_path / 'ws.db'}"
+    add_therapist(url, "ana")
+    with live_server(url) as running:
+        yield running
+
+
+@pytest.fixture
+def session(server):
+    client = server.login("ana")
+    started = client.post("/api/sessions", json={"level": "reach-the-star", "seed": 1}).json()
+    started["client"] = client
+    yield started
+    client.close()
+
+
+def frames(ws, n: int, timeout: float = 5.0):
+    """The next ``n`` frames (other messages are returned alongside)."""
+    got, others = [], []
+    deadline = time.monotonic() + timeout
+    while len(got) < n:
+        message = json.loads(ws.recv(timeout=max(deadline - time.monotonic(), 0.01)))
+        (got if message["type"] == "frame" else others).append(message)
+    return got, others
+
+
+def reply(ws, timeout: float = 5.0) -> dict:
+    deadline = time.monotonic() + timeout
+    while True:
+        message = json.loads(ws.recv(timeout=max(deadline - time.monotonic(), 0.01)))
+        if message["type"] != "frame":
+            return message
+
+
+def test_hello_then_at_least_25_frames_a_second(server, session):
+    with connect(f"{server.ws_url}/ws/play/{session['code']}") as ws:
+        hello = json.loads(ws.recv(timeout=5))
+        assert hello["type"] == "hello" and hello["level"]["name"] == "reach-the-star"
+        assert len(hello["field_angles_deg"]) == 36 and "profile" not in hello
+        frames(ws, 3)  # warm
+        began = time.monotonic()
+        got, _ = frames(ws, 60, timeout=10)
+        rate = 60 / (time.monotonic() - began)
+        assert rate >= 25, rate
+        frame = got[-1]
+        assert set(frame["field"]) >= {"u", "visual", "proprio"} and len(frame["field"]["u"]) == 36
+        assert {"robot", "trail", "items", "events", "score", "state"} <= set(frame)
+        numbers = [f["frame"] for f in got]
+        assert numbers == sorted(numbers)
+
+
+def test_commands_take_effect_in_the_next_frames(server, session):
+    with connect(f"{server.ws_url}/ws/play/{session['code']}") as ws:
+        frames(ws, 2)
+        ws.send(json.dumps({"ref": 1, "command": {"place": {"kind": "box", "x": 0.3, "y": -0.2}}}))
+        ack = reply(ws)
+        assert ack["type"] == "ack" and ack["ref"] == 1 and ack["events"][0]["type"] == "item_changed"
+        placed = ack["events"][0]["item"]["id"]
+        got, _ = frames(ws, 2)
+        assert any(item["id"] == placed for item in got[-1]["items"])
+        start = got[-1]["robot"]
+        ws.send(json.dumps({"go": True}))
+        got, _ = frames(ws, 3)
+        assert got[-1]["state"] == "running"
+        got, _ = frames(ws, 20)
+        moved = got[-1]["robot"]
+        assert (moved["x"], moved["y"]) != (start["x"], start["y"])
+        assert len(got[-1]["trail"]) + got[-1]["trail_from"] == got[-1]["trail_total"]
+        ws.send(json.dumps({"stop": True}))
+        got, _ = frames(ws, 3)
+        assert got[-1]["state"] == "stopped"
+        # a place that breaks the level's rules is refused and changes nothing
+        ws.send(json.dumps({"place": {"kind": "box", "x": 0.0, "y": 0.0}}))
+        refused = reply(ws)
+        assert refused["type"] == "refused" and "start" in refused["reason"]
+
+
+def test_a_malformed_command_gets_an_error_frame_and_the_stream_goes_on(server, session):
+    with connect(f"{server.ws_url}/ws/play/{session['code']}") as ws:
+        frames(ws, 2)
+        ws.send(json.dumps({"ref": "a", "command": {"place": {"kind": "target", "x": "left", "y": 0.1}}}))
+        error = reply(ws)
+        assert error["type"] == "error" and error["ref"] == "a" and error["field"] == "command.place.x"
+        ws.send("this is not json")
+        assert "not JSON" in reply(ws)["error"]
+        ws.send(json.dumps({"go": True, "stop": True}))
+        assert "exactly one" in reply(ws)["error"]
+        ws.send(json.dumps({"profile": "proprio-delayed"}))  # a child may not change the profile
+        assert reply(ws)["field"] == "command.profile"
+        ws.send(json.dumps({"place": {"kind": "box", "x": 0.1, "y": 0.1, "pad": "x" * 5000}}))
+        assert "too large" in reply(ws)["error"]
+        ws.send(b"\x00\x01")
+        assert "JSON text" in reply(ws)["error"]
+        got, _ = frames(ws, 10)
+        assert got[-1]["state"] == "ready" and got[-1]["profile"] == "typical"
+
+
+def test_commands_per_second_are_limited(server, session):
+    with connect(f"{server.ws_url}/ws/play/{session['code']}") as ws:
+        for _ in range(40):
+            ws.send(json.dumps({"stop": True}))
+        replies = []
+        deadline = time.monotonic() + 5
+        while len(replies) < 40 and time.monotonic() < deadline:
+            message = json.loads(ws.recv(timeout=5))
+            if message["type"] in ("ack", "error"):
+                replies.append(message)
+        limited = [r for r in replies if r["type"] == "error" and "too many commands" in r["error"]]
+        assert limited and len(replies) == 40
+        frames(ws, 3)  # still streaming
+
+
+def test_therapist_socket_needs_the_owner_and_may_change_the_profile(server, session):
+    from websockets.exceptions import ConnectionClosed
+
+    with connect(f"{server.ws_url}/ws/sessions/{session['id']}") as ws:  # no cookie
+        assert json.loads(ws.recv(timeout=5))["error"] == "log in first"
+        with pytest.raises(ConnectionClosed) as closed:
+            ws.recv(timeout=5)
+        assert closed.value.rcvd.code == 4401
+    cookie = f"bindbot_session={session['client'].cookies['bindbot_session']}"
+    with connect(f"{server.ws_url}/ws/sessions/{session['id']}", additional_headers={"Cookie": cookie}) as ws:
+        hello = json.loads(ws.recv(timeout=5))
+        assert hello["role"] == "therapist" and hello["profile"]["name"] == "typical"
+        ws.send(json.dumps({"profile": "visual-delayed"}))
+        assert reply(ws)["events"][0]["type"] == "profile_changed"
+        got, _ = frames(ws, 2)
+        assert got[-1]["profile"] == "visual-delayed"
+        # ending the session sends a last frame, "closed", and closes the socket
+        session["client"].post(f"/api/sessions/{session['id']}/end")
+        last = None
+        with pytest.raises(ConnectionClosed):
+            while True:
+                last = json.loads(ws.recv(timeout=5))
+        assert last["type"] == "closed"
+    with connect(f"{server.ws_url}/ws/play/{session['code']}") as ws:
+        assert json.loads(ws.recv(timeout=5))["error"] == "no game with this code"
+
+
+def _stalled_client(port: int, path: str) -> socket.socket:
+    """A WebSocket client that completes the handshake and then never reads again."""
+    sock = socket.socket()
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    sock.connect(("127.0.0.1", port))
+    key = base64.b64encode(os.urandom(16)).decode()
+    sock.sendall(
+        (f"GET {path} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+         f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n").encode()
+    )
+    assert b"101" in sock.recv(256)
+    return sock
+
+
+def test_a_slow_reader_does_not_delay_another_client(server, session):
+    client = session["client"]
+    other = client.post("/api/sessions", json={"level": "hidden-treasure"}).json()
+    # two stalled readers: one on the same session as the measured client, one on another
+    stalled = [_stalled_client(server.port, f"/ws/play/{session['code']}"), _stalled_client(server.port, f"/ws/play/{other['code']}")]
+    try:
+        with connect(f"{server.ws_url}/ws/play/{session['code']}") as ws:
+            ws.send(json.dumps({"go": True}))
+            frames(ws, 5)
+            time.sleep(1.0)  # let the stalled readers' buffers fill
+            frames(ws, 40)  # drain what queued meanwhile
+            began = time.monotonic()
+            got, _ = frames(ws, 60, timeout=10)
+            rate = 60 / (time.monotonic() - began)
+            lag = [time.time() - f["sent_at"] for f in got[-5:]]
+        assert rate >= 25, rate
+        assert max(lag) < 0.5, lag
+        watchers = server.app.state.live.get(session["id"]).watchers
+        assert all(w.queue.qsize() <= w.queue.maxsize for w in watchers)
+    finally:
+        for sock in stalled:
+            sock.close()
+
+
+def test_a_watchers_queue_drops_stale_frames_and_resyncs():
+    async def run() -> None:
+        live = LiveSession(id=1, code="ABC", owner=None, child=None, session=__import__("game.session", fromlist=["PlaySession"]).PlaySession(builtin_level("reach-the-star"), builtin_profile("typical")))
+        watcher = Watcher(live)
+        watcher.resync = False
+        for n in range(10):
+            watcher.offer(json.dumps({"n": n}))
+        assert watcher.queue.qsize() == watcher.queue.maxsize and watcher.dropped == 10 - watcher.queue.maxsize
+        first = json.loads(await watcher.next_frame())
+        assert first["type"] == "frame" and first["full"] is True  # a full frame replaces the lost deltas
+        assert json.loads(await watcher.next_frame()) == {"n": 9 - watcher.queue.maxsize + 2}
+
+    asyncio.run(run())
+
+
+def _same(a, b, where="frame"):
+    """Equal, floats to their last rounded digit (numpy and Python round ties differently)."""
+    if isinstance(a, float) or isinstance(b, float):
+        assert abs(a - b) <= 1.1e-3, (where, a, b)
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), (where, len(a), len(b))
+        for i, (x, y) in enumerate(zip(a, b)):
+            _same(x, y, f"{where}[{i}]")
+    elif isinstance(a, dict):
+        assert set(a) == set(b), (where, set(a) ^ set(b))
+        for key in a:
+            _same(a[key], b[key], f"{where}.{key}")
+    else:
+        assert a == b, (where, a, b)
+
+
+def test_the_loops_frames_carry_what_snapshot_says():
+    """The live loop builds frames itself (faster); they must say what PlaySession.snapshot() says."""
+    from game.session import PlaySession
+
+    session = PlaySession(builtin_level("hidden-treasure"), builtin_profile("typical"), 3)
+    live = LiveSession(id=1, code="ABC", owner=None, child=None, session=session)
+    live.command({"go": True})
+    live.set_ghost(builtin_profile("visual-delayed"))
+    header = ("type", "session", "frame", "sent_at", "full", "trail_from", "ghost")
+    events_seen = 0
+    for n in range(240):
+        if n == 80:
+            live.command({"stop": True})
+        if n == 120:
+            live.command({"go": True})
+        frame = json.loads(live.tick(2))
+        assert frame["type"] == "frame" and frame["frame"] == n + 1 and frame["full"] is False
+        snap = session.snapshot(trail_from=frame["trail_from"], events_from=events_seen)
+        events_seen = snap["events_total"]
+        assert frame["ghost"]["state"] == live.ghost.state
+        _same({k: v for k, v in frame.items() if k not in header}, json.loads(json.dumps(snap)))
+    full = json.loads(live.full_frame())
+    assert full["full"] is True and full["trail_from"] == 0
+    _same({k: v for k, v in full.items() if k not in header}, json.loads(json.dumps(session.snapshot())))

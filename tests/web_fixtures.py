@@ -1,0 +1,71 @@
+"""Helpers for the web tests: a real uvicorn server on a free port, in a thread, and accounts."""
+
+from __future__ import annotations
+
+import threading
+import time
+from contextlib import contextmanager
+from typing import Iterator
+
+import httpx
+import uvicorn
+
+from app.auth import create_therapist
+from app.server_bench import free_port
+from app.web import UVICORN_OPTIONS, Settings, create_app
+from game.store import Store
+
+PASSWORD = "correct horse battery"
+
+
+def add_therapist(database_url: str, name: str, password: str = PASSWORD) -> None:
+    store = Store(database_url)
+    try:
+        create_therapist(store, name, password)
+    finally:
+        store.close()
+
+
+class LiveServer:
+    def __init__(self, settings: Settings) -> None:
+        self.port = free_port()
+        self.app = create_app(settings)
+        config = uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="warning", **UVICORN_OPTIONS)
+        self.server = uvicorn.Server(config)
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    @property
+    def ws_url(self) -> str:
+        return f"ws://127.0.0.1:{self.port}"
+
+    def start(self) -> LiveServer:
+        self.thread.start()
+        deadline = time.monotonic() + 20
+        while not self.server.started:
+            if time.monotonic() > deadline or not self.thread.is_alive():
+                raise RuntimeError("the test server did not start")
+            time.sleep(0.02)
+        return self
+
+    def stop(self) -> None:
+        self.server.should_exit = True
+        self.thread.join(timeout=20)
+
+    def login(self, name: str, password: str = PASSWORD) -> httpx.Client:
+        client = httpx.Client(base_url=self.url, timeout=20)
+        response = client.post("/api/login", json={"username": name, "password": password})
+        response.raise_for_status()
+        return client
+
+
+@contextmanager
+def live_server(database_url: str, **settings) -> Iterator[LiveServer]:
+    server = LiveServer(Settings(database_url=database_url, **settings)).start()
+    try:
+        yield server
+    finally:
+        server.stop()
