@@ -18,7 +18,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
 
-from app import api_auth, api_children, api_levels, api_play, api_profiles, api_sessions, ws
+from app import api_auth, api_children, api_compare, api_levels, api_play, api_profiles, api_sessions, ws
 from app.auth import Sessions
 from app.live import Limits, LiveSessions, Refused
 from app.records import Conflict
@@ -116,7 +116,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def health() -> dict[str, str]:
         return {"status": "ok"}
 
-    for module in (api_auth, api_children, api_profiles, api_levels, api_sessions, api_play, ws):
+    for module in (api_auth, api_children, api_profiles, api_levels, api_sessions, api_compare, api_play, ws):
         app.include_router(module.router)
 
     @app.get("/", include_in_schema=False)

@@ -3,7 +3,7 @@
 
 (() => {
   const $ = (id) => document.getElementById(id);
-  const state = { me: null, live: null, link: null, view: null, frame: null, profiles: [] };
+  const state = { me: null, live: null, link: null, view: null, frame: null, profiles: [], levels: [], compare: null, compareViews: [] };
   window.bindbot = state;
 
   async function api(method, path, body) {
@@ -24,12 +24,18 @@
     $("logout").onclick = async () => { await api("POST", "/api/logout"); location.reload(); };
     const [levels, profiles] = await Promise.all([api("GET", "/api/levels"), api("GET", "/api/profiles")]);
     state.profiles = [...profiles.builtin, ...profiles.custom];
-    $("start-level").innerHTML = [...levels.builtin, ...levels.custom].map((l) => option(l.name, l.title || l.name)).join("");
+    state.levels = [...levels.builtin, ...levels.custom];
+    $("start-level").innerHTML = state.levels.map((l) => option(l.name, l.title || l.name)).join("");
+    compareLevels();
     const profileOptions = state.profiles.map((p) => option(p.name, p.name)).join("");
     $("start-profile").innerHTML = profileOptions;
     $("live-profile-select").innerHTML = profileOptions;
     $("start-ghost").innerHTML = option("", "(nothing)") + profileOptions;
     $("live-ghost").innerHTML = option("", "(none)") + profileOptions;
+    $("compare-a").innerHTML = profileOptions;
+    $("compare-b").innerHTML = profileOptions;
+    $("compare-a").value = "typical";
+    if (state.profiles.some((p) => p.name === "proprio-delayed")) $("compare-b").value = "proprio-delayed";
     await Promise.all([loadChildren(), loadHistory()]);
   }
 
@@ -85,6 +91,7 @@
     $("viser-link").hidden = !live.viser_url;
     if (live.viser_url) $("viser-link").href = live.viser_url;
     $("live-events").innerHTML = "";
+    compareLevels();
     const proto = location.protocol === "https:" ? "wss" : "ws";
     state.link = Arena.stream(`${proto}://${location.host}/ws/sessions/${live.id}`, {
       hello(hello) {
@@ -132,6 +139,59 @@
   $("live-stop").onclick = () => command({ stop: true });
   $("live-reset").onclick = () => command({ reset: true });
   $("live-end").onclick = async () => { await api("POST", `/api/sessions/${state.live.id}/end`); loadHistory(); };
+
+  // ------------------------------------------------------------ compare two profiles side by side
+  function compareLevels() {
+    const chosen = $("compare-level").value;
+    const own = state.live ? option(`session:${state.live.id}`, `this session's layout (#${state.live.id})`) : "";
+    $("compare-level").innerHTML = own + state.levels.map((l) => option(l.name, l.title || l.name)).join("");
+    if (state.live) $("compare-level").value = `session:${state.live.id}`;
+    else if (chosen) $("compare-level").value = chosen;
+  }
+
+  const stars = (n) => `<span aria-label="${n} of 3 stars">${"★".repeat(n)}${"☆".repeat(3 - n)}</span>`;
+
+  function drawCompared(view, side) {
+    view.draw();
+    const ctx = view.ctx, d = 7 * view.ratio;
+    ctx.strokeStyle = "#b00020"; ctx.lineWidth = 3 * view.ratio;
+    for (const [x, y] of side.bumps) {
+      const [cx, cy] = view.px(x, y);
+      ctx.beginPath(); ctx.moveTo(cx - d, cy - d); ctx.lineTo(cx + d, cy + d); ctx.moveTo(cx + d, cy - d); ctx.lineTo(cx - d, cy + d); ctx.stroke();
+    }
+  }
+
+  function showComparison(data) {
+    state.compare = data;
+    $("compare-result").hidden = false;  // visible first: the views size themselves from the canvas
+    state.compareViews = [["a", "A"], ["b", "B"]].map(([key, label]) => {
+      const side = data[key];
+      const view = new Arena.View($(`compare-arena-${key}`), data.level, []);
+      const last = side.trajectory[side.trajectory.length - 1];
+      view.trail = side.trajectory.map((row) => [row[1], row[2]]);
+      view.frame = { items: data.items, robot: { x: last[1], y: last[2], heading_deg: last[3] }, field: { u: [] } };
+      drawCompared(view, side);
+      const time = side.time_to_target_s == null ? "goal not reached" : `time ${side.time_to_target_s.toFixed(2)} s`;
+      $(`compare-outcome-${key}`).innerHTML = `<b>${label}: ${esc(side.profile.name)}</b> · <span class="outcome">${esc(side.outcome)}</span>
+        · bumps <b class="bumps">${side.collisions}</b> · ${esc(time)} · path ${side.path_length_m.toFixed(2)} m · ${stars(side.stars)}`;
+      return [view, side];
+    });
+    $("compare-picture").innerHTML = data.picture
+      ? `<img alt="the comparison: each profile's path and its field's activation over time" src="data:image/png;base64,${data.picture}">` : "";
+  }
+  // after the views' own resize handlers (which clear their canvases) have run
+  window.addEventListener("resize", () => requestAnimationFrame(() => { for (const [view, side] of state.compareViews) drawCompared(view, side); }));
+
+  $("compare").addEventListener("submit", async (event) => {
+    event.preventDefault();
+    const where = $("compare-level").value;
+    const body = { profile_a: $("compare-a").value, profile_b: $("compare-b").value, seed: Number($("compare-seed").value) };
+    if (where.startsWith("session:")) body.session = Number(where.slice(8)); else body.level = where;
+    $("compare-go").disabled = true; $("compare-go").textContent = "Comparing…";
+    try { showComparison(await api("POST", "/api/compare", body)); $("compare-error").textContent = ""; }
+    catch (error) { $("compare-error").textContent = error.message; }
+    finally { $("compare-go").disabled = false; $("compare-go").textContent = "Compare"; }
+  });
 
   (function paint() { if (state.view) state.view.draw(); requestAnimationFrame(paint); })();
   start();

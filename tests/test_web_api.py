@@ -58,6 +58,7 @@ PROTECTED = [
     ("post", "/api/sessions/1/commands"),
     ("post", "/api/sessions/1/end"),
     ("get", "/api/sessions/1/summary.png"),
+    ("post", "/api/compare"),
 ]
 
 
@@ -234,3 +235,72 @@ def test_therapist_create_command(tmp_path, capsys):
         digest = db.scalar(select(Therapist.password_hash).where(Therapist.username == "dana"))
     store.close()
     assert digest.startswith("$argon2id$") and "a long enough password" not in digest
+
+
+# ---------------------------------------------------------------------------------- compare
+def _compare(client, **body):
+    return client.post("/api/compare", json={"profile_a": "typical", "profile_b": "proprio-delayed", "seed": 0, **body})
+
+
+def test_compare_needs_a_login(app):
+    with TestClient(app) as client:
+        assert _compare(client, level="around-the-block").status_code == 401
+
+
+def test_bad_compare_bodies_are_422_naming_the_field_and_record_nothing(ana):
+    assert _error(_compare(ana, level="around-the-block", profile_b="no-such-profile")).startswith("body.profile_b")
+    assert _error(_compare(ana, level="around-the-block", profile_a={"name": "x", "visual_delay_s": 9.0})).startswith("body.profile_a.visual_delay_s")
+    assert _error(_compare(ana, level="around-the-block", seed="three")).startswith("body.seed")
+    assert _error(_compare(ana, level="around-the-block", seed=1.5)).startswith("body.seed")
+    assert _error(_compare(ana, level="around-the-block", seed=-1)).startswith("body.seed")
+    assert _error(_compare(ana, level="no-such-level")).startswith("body.level")
+    assert _error(_compare(ana)).startswith("body.level")
+    assert _error(_compare(ana, level="around-the-block", session=1)).startswith("body.level")
+    assert "colour" in _error(_compare(ana, level="around-the-block", colour="red"))
+    assert ana.get("/api/sessions").json() == []
+
+
+def test_compare_typical_with_proprio_delayed_around_the_block(ana):
+    response = _compare(ana, level="around-the-block", seed=0)
+    assert response.status_code == 200, response.text
+    data = response.json()
+    a, b = data["a"], data["b"]
+    assert a["profile"]["name"] == "typical" and b["profile"]["name"] == "proprio-delayed"
+    assert a["outcome"] == "reached" and a["reached"] and a["collisions"] == 0 and a["stars"] >= 1
+    assert b["collisions"] >= 1 and len(b["bumps"]) == b["collisions"]
+    for side in (a, b):
+        assert side["time_to_target_s"] is None or side["time_to_target_s"] > 0
+        assert side["path_length_m"] > 0.1
+        assert 2 <= len(side["trajectory"]) <= 402 and len(side["trajectory"][0]) == 4
+        assert side["trajectory"][0][0] == 0.0
+    assert data["summary"]["collisions"] == [a["collisions"], b["collisions"]]
+    assert data["level"]["name"] == "around-the-block" and data["items"]
+    import base64
+
+    assert base64.b64decode(data["picture"])[:8] == b"\x89PNG\r\n\x1a\n"
+    assert ana.get("/api/sessions").json() == []  # a comparison records nothing
+    # the same comparison again: the same numbers (deterministic for a seed)
+    again = _compare(ana, level="around-the-block", seed=0, picture=False).json()
+    assert again["a"]["trajectory"] == a["trajectory"] and again["picture"] is None
+
+
+def test_compare_on_a_sessions_layout(app, ana):
+    session = ana.post("/api/sessions", json={"level": "free-play", "seed": 1}).json()
+    sid = session["id"]
+    placed = ana.post(f"/api/sessions/{sid}/commands", json={"place": {"kind": "target", "x": 0.45, "y": 0.1}})
+    assert placed.status_code == 200, placed.text
+    live = _compare(ana, session=sid, profile_b="visual-delayed").json()
+    assert live["layout"] == "session" and [i["kind"] for i in live["items"]].count("target") == 1
+    assert live["a"]["reached"]
+    # a finished session: its last layout
+    ana.post(f"/api/sessions/{sid}/end")
+    ended = _compare(ana, session=sid, profile_b="visual-delayed", picture=False).json()
+    assert ended["items"] == live["items"] and ended["a"]["trajectory"] == live["a"]["trajectory"]
+    assert len(ana.get("/api/sessions").json()) == 1
+    # someone else's session is 404, like one that does not exist
+    ben = login(app, "ben", enter=False)
+    try:
+        assert _compare(ben, session=sid).status_code == 404
+        assert _compare(ben, session=99999).status_code == 404
+    finally:
+        ben.close()

@@ -93,6 +93,33 @@ def test_therapist_logs_in_adds_a_child_starts_a_session_and_changes_its_profile
         page.wait_for_function("window.bindbot.frame.robot.x > 0.05", timeout=20_000)
         assert live.session.profile.visual_delay_s == 1.0 and live.session.profile.window_s == 1.0
         assert live.session.state == "running" and live.child == "C-0042"
+        # compare two profiles on this session's layout, side by side
+        assert page.locator("#compare-level").input_value() == f"session:{live.id}"
+        page.select_option("#compare-a", "typical")
+        page.select_option("#compare-b", "proprio-delayed")
+        page.focus("#compare-seed")
+        page.keyboard.press("Enter")  # keyboard usable: Enter submits the form
+        page.wait_for_function("window.bindbot.compare !== null", timeout=30_000)
+        page.wait_for_selector("#compare-picture img")
+        assert page.locator("#compare-result").is_visible()
+        for key in ("a", "b"):
+            box = page.locator(f"#compare-arena-{key}").bounding_box()
+            assert box["width"] > 200 and box["height"] > 200
+        box_a, box_b = (page.locator(f"#compare-arena-{k}").bounding_box() for k in ("a", "b"))
+        assert abs(box_a["y"] - box_b["y"]) < 2 and box_b["x"] > box_a["x"] + box_a["width"] - 1  # side by side
+        outcome_a = page.locator("#compare-outcome-a").inner_text()
+        outcome_b = page.locator("#compare-outcome-b").inner_text()
+        assert "typical" in outcome_a and "reached" in outcome_a
+        assert "proprio-delayed" in outcome_b
+        assert page.locator("#compare-outcome-a .bumps").inner_text() == "0"
+        assert int(page.locator("#compare-outcome-b .bumps").inner_text()) >= 1
+        # each arena has its path drawn (the trail colour is on the canvas)
+        for key in ("a", "b"):
+            assert page.evaluate(
+                """(id) => { const c = document.getElementById(id), d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+                   let n = 0; for (let i = 0; i < d.length; i += 4) if (d[i] === 0x6c && d[i + 1] === 0x8e && d[i + 2] === 0xbf) n++; return n; }""",
+                f"compare-arena-{key}",
+            ) > 50
         page.screenshot(path=str(DOCS / "screenshot-therapist.png"), full_page=True)
 
 
