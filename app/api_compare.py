@@ -61,13 +61,7 @@ def session_layout(request: Request, user: str, session_id: int) -> Level:
     level = parse_level(spec["level"], "session.level")
     layout = Layout(level)  # the recorded place/move/remove, in order, give the last layout
     for index, entry in enumerate(spec["timeline"]):
-        action = validate(TimedCommand, entry, f"session.timeline[{index}]")
-        if action.place is not None:
-            layout.place(action.place)
-        elif action.move is not None:
-            layout.move(action.move.id, action.move.x, action.move.y, action.move.angle_deg)
-        elif action.remove is not None:
-            layout.remove(action.remove.id)
+        layout.apply(validate(TimedCommand, entry, f"session.timeline[{index}]"))
     return _with_items(level, list(layout.items.values()))
 
 

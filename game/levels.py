@@ -250,6 +250,16 @@ class Layout:
             if item.kind != "target" and obstacles >= MAX_OBSTACLES:
                 raise LayoutError(f"at most {MAX_OBSTACLES} obstacles fit in a level")
 
+    def apply(self, action: Any) -> None:
+        """Carry out an action's place, move or remove (a Command or TimedCommand; any other
+        kind of action leaves the layout as it is). Raises LayoutError like those methods."""
+        if action.place is not None:
+            self.place(action.place)
+        elif action.move is not None:
+            self.move(action.move.id, action.move.x, action.move.y, action.move.angle_deg)
+        elif action.remove is not None:
+            self.remove(action.remove.id)
+
     def place(self, item: AnyItem, robot_xy: tuple[float, float] | None = None) -> int:
         self.check(item, robot_xy)
         item_id = self.next_id

@@ -100,12 +100,7 @@ def check_timeline(level: Level, timeline: list[TimedCommand], root: str = "") -
     prefix = f"{root}." if root else ""
     for index, action in enumerate(timeline):
         try:
-            if action.place is not None:
-                layout.place(action.place)
-            elif action.move is not None:
-                layout.move(action.move.id, action.move.x, action.move.y, action.move.angle_deg)
-            elif action.remove is not None:
-                layout.remove(action.remove.id)
+            layout.apply(action)
         except LayoutError as error:
             raise GameError(f"{prefix}timeline[{index}].{action.command().key}: {error}") from None
 
