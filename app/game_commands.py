@@ -22,6 +22,31 @@ if TYPE_CHECKING:  # imported where used: each command loads only what it needs
     from game.store import SessionRecorder, Store
 
 
+MAX_RECORD_ID = 2**63 - 1  # the databases' 64-bit integer keys
+
+
+def _record_id(text: str) -> int:
+    """A session id as argparse sees it: a whole number 1..2^63-1 (larger ones overflow the
+    database's integer key)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if not 1 <= value <= MAX_RECORD_ID:
+        raise argparse.ArgumentTypeError(f"must lie in 1..{MAX_RECORD_ID}, got {value}")
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if not 1 <= value <= 100_000:
+        raise argparse.ArgumentTypeError(f"must lie in 1..100000, got {value}")
+    return value
+
+
 def register(commands: argparse._SubParsersAction) -> None:
     parser_class = commands._parser_class
     play = commands.add_parser(
@@ -56,26 +81,26 @@ def register(commands: argparse._SubParsersAction) -> None:
     listing = session_commands.add_parser("list", help="list sessions")
     listing.add_argument("--child", metavar="CODE")
     listing.add_argument("--state", choices=("running", "finished", "interrupted"))
-    listing.add_argument("--limit", type=int, metavar="N", help="only the N newest")
+    listing.add_argument("--limit", type=_count, metavar="N", help="only the N newest")
     listing.add_argument("--json", action="store_true", help="print one JSON list")
     listing.set_defaults(handler=_guarded(_sessions_list))
     show = session_commands.add_parser("show", help="print a session with its summary and events (JSON)")
-    show.add_argument("id", type=int, metavar="ID")
+    show.add_argument("id", type=_record_id, metavar="ID")
     show.set_defaults(handler=_guarded(_sessions_show))
     export = session_commands.add_parser("export", help="everything kept about a session, replayable (JSON)")
-    export.add_argument("id", type=int, metavar="ID")
+    export.add_argument("id", type=_record_id, metavar="ID")
     export.add_argument("--out", type=Path, metavar="FILE", help="write to FILE instead of printing")
     export.set_defaults(handler=_guarded(_sessions_export))
     replay = session_commands.add_parser(
         "replay", help="replay a session; writes DIR/result.json and DIR/result.png"
     )
-    replay.add_argument("id", type=int, metavar="ID")
+    replay.add_argument("id", type=_record_id, metavar="ID")
     replay.add_argument("--out", type=Path, required=True, metavar="DIR")
     replay.set_defaults(handler=_guarded(_sessions_replay))
     summary = session_commands.add_parser(
         "summary", help="a session's summary: DIR/summary.json and DIR/summary.png"
     )
-    summary.add_argument("id", type=int, metavar="ID")
+    summary.add_argument("id", type=_record_id, metavar="ID")
     summary.add_argument("--out", type=Path, required=True, metavar="DIR")
     summary.set_defaults(handler=_guarded(_sessions_summary))
 

@@ -33,6 +33,8 @@ class RunRequest:
                 raise ValueError(f"--{name.replace('_', '-')}: must lie in 0..3 s, got {value}")
         if args.window is not None and not 0.05 <= args.window <= 2.0:
             raise ValueError(f"--window: must lie in 0.05..2 s, got {args.window}")
+        if not 0 <= args.seed <= 2**32 - 1:
+            raise ValueError(f"--seed: must lie in 0..{2**32 - 1}, got {args.seed}")
         if not 0.0 < args.duration <= 3600.0:
             raise ValueError(f"--duration: must lie in (0, 3600] s, got {args.duration}")
         numbers = [*args.target, *args.start, *(v for box in args.obstacle for v in box)]

@@ -94,7 +94,7 @@ class FieldSpec(_Strict):
     stimuli: list[StimulusSpec] = []
     phases: Annotated[list[PhaseSpec], PydanticField(min_length=1)]
     noise: Annotated[float, PydanticField(ge=0, allow_inf_nan=False)] = 0.0
-    seed: int | None = None
+    seed: Annotated[int, PydanticField(ge=0, le=2**32 - 1, strict=True)] | None = None
 
     @model_validator(mode="after")
     def _check_ranges(self) -> FieldSpec:

@@ -63,6 +63,7 @@ def test_field_run_one_spec_and_a_list(tmp_path):
         ({"phases": [{"steps": -5}]}, "spec.phases.0.steps"),
         ({"dt": 50}, "spec.dt"),
         ({"colour": "red"}, "spec.colour"),
+        ({"noise": 1.0, "seed": -1}, "spec.seed"),
     ],
 )
 def test_bad_spec_gets_one_line_naming_the_field(tmp_path, change, named):
@@ -129,6 +130,7 @@ def test_run_avoids_obstacle_without_delay_and_bumps_with_proprio_delay(tmp_path
         (["--target", "0.5", "nan"], "--target"),
         (["--target", "0.5"], "--target"),
         (["--target", "0.5", "0.5", "--duration", "0"], "--duration"),
+        (["--target", "0.5", "0.5", "--seed", "-1"], "--seed"),
     ],
 )
 def test_run_bad_arguments(tmp_path, args, named):

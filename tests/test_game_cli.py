@@ -223,3 +223,20 @@ def test_unreachable_database_is_one_line(tmp_path, capsys, monkeypatch):
     assert (
         code == 1 and len(lines) == 1 and "cannot open the database" in lines[0] and "secret" not in lines[0]
     )
+
+
+@pytest.mark.parametrize(
+    "args, named",
+    [
+        (["sessions", "show", "99999999999999999999"], "ID"),
+        (["sessions", "export", "0"], "ID"),
+        (["sessions", "show", "seven"], "ID"),
+        (["sessions", "list", "--limit", "-1"], "--limit"),
+    ],
+)
+def test_out_of_range_record_arguments_are_one_line(tmp_path, args, named):
+    url = f"sqlite:///{tmp_path / 'records.db'}"
+    result = bindbot(*args, url=url)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and named in lines[0] and "Traceback" not in result.stderr
