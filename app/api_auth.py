@@ -57,4 +57,6 @@ def logout(request: Request, response: Response) -> dict[str, bool]:
 
 @router.get("/me")
 def me(user: Annotated[str, Depends(current_user)], request: Request) -> dict[str, str | None]:
-    return {"username": user, "viser_url": request.app.state.viser_url}
+    """Who is logged in, and the viser console's address and this therapist's access token to it."""
+    console = request.app.state.console
+    return {"username": user, "viser_url": request.app.state.viser_url, "viser_token": console.token_for(user) if console is not None else None}

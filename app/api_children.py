@@ -13,18 +13,19 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from app import records
 from app.auth import current_user
+from app.live import Refused
+from game.script import CODE_PATTERN  # one rule for child codes, on the command line and here
 
 router = APIRouter(prefix="/api/children", tags=["children"])
 
 User = Annotated[str, Depends(current_user)]
-CODE = r"^[A-Za-z0-9][A-Za-z0-9-]{0,31}$"
 # matplotlib's pyplot is not thread-safe and FastAPI runs sync routes in a thread pool
 FIGURE_LOCK = threading.Lock()
 
 
 class ChildBody(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    code: Annotated[str, Field(pattern=CODE, description="a pseudonymous code, e.g. C-0042; never the child's name")]
+    code: Annotated[str, Field(pattern=CODE_PATTERN, description="a pseudonymous code, e.g. C-0042; never the child's name")]
     nickname: Annotated[str, Field(max_length=40)] = ""
 
 
@@ -55,8 +56,14 @@ def rename_child(code: str, body: NicknameBody, user: User, request: Request) ->
 
 @router.delete("/{code}")
 def delete_child(code: str, user: User, request: Request) -> dict[str, Any]:
-    """Delete the child with every session and event of theirs (a family may ask for this)."""
-    return {"deleted": code, **records.delete_child(request.app.state.store, user, code)}
+    """Delete the child with every session and event of theirs (a family may ask for this).
+    Refused (409) while one of the child's sessions is live: end it first."""
+    store = request.app.state.store
+    records.check_child(store, user, code)  # someone else's child stays a 404
+    live = [session.id for session in request.app.state.live.all() if session.child == code and not session.session.closed]
+    if live:
+        raise Refused(f"the child {code!r} has a live session ({', '.join(f'#{i}' for i in live)}); end it before deleting the child", status=409)
+    return {"deleted": code, **records.delete_child(store, user, code)}
 
 
 @router.get("/{code}/export")

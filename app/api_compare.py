@@ -37,7 +37,7 @@ MAX_POINTS = 400  # a trajectory is decimated to at most this many points (plus 
 class CompareBody(BaseModel):
     model_config = ConfigDict(extra="forbid")
     level: Ref | None = Field(None, description="a level's name (built-in or yours) or a level object; not with session")
-    session: Annotated[int | None, Field(ge=1, strict=True, description="one of your sessions: its current (live) or last layout")] = None
+    session: Annotated[int | None, Field(ge=1, le=2**63 - 1, strict=True, description="one of your sessions: its current (live) or last layout")] = None
     profile_a: Ref = Field(description="a profile's name (built-in or yours) or a profile object")
     profile_b: Ref = Field(description="the other profile")
     seed: Annotated[int, Field(ge=0, le=2**31 - 1, strict=True)] = 0

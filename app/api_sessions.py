@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Annotated, Any, Union
 
 from fastapi import APIRouter, Body, Depends, Request, Response, status
+from fastapi import Path as FastPath
 from pydantic import BaseModel, ConfigDict, Field
 
 from app import records
@@ -17,11 +18,14 @@ from app.auth import current_user
 from app.live import LiveSession
 from game.levels import Level, builtin_levels, parse_level
 from game.profiles import BUILTIN_PROFILES, Profile, parse_profile
+from game.session import PlaySession
 from game.store import NotFound, Store
 from game.validation import GameError
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
 User = Annotated[str, Depends(current_user)]
+# a database id: bounded so a huge number is a 422 naming it, not an overflow in SQLite
+SessionId = Annotated[int, FastPath(ge=1, le=2**63 - 1, description="the session's id")]
 Ref = Union[Annotated[str, Field(max_length=40)], dict[str, Any]]
 
 
@@ -62,7 +66,9 @@ def resolve_profile(store: Store, user: str, ref: str | dict[str, Any], where: s
 
 
 def live_json(request: Request, live: LiveSession) -> dict[str, Any]:
-    return {**live.info(), "play_url": f"/play/{live.code}", "viser_url": request.app.state.viser_url}
+    console = request.app.state.console
+    token = console.token_for(live.owner) if console is not None and live.owner else None
+    return {**live.info(), "play_url": f"/play/{live.code}", "viser_url": request.app.state.viser_url, "viser_token": token}
 
 
 def own_live(request: Request, user: str, session_id: int) -> LiveSession:
@@ -84,7 +90,16 @@ def start_session(body: StartBody, user: User, request: Request) -> dict[str, An
     if len(live_sessions.all()) >= live_sessions.limits.max_live_sessions:
         live_sessions.start(level, profile, body.seed)  # raises the refusal (nothing recorded)
     recorder = store.start_session(level, profile, body.seed, child_code=body.child, therapist=user, source="live")
-    live = live_sessions.start(level, profile, body.seed, session_id=recorder.session_id, recorder=recorder, owner=user, child=body.child)
+    try:
+        live = live_sessions.start(level, profile, body.seed, session_id=recorder.session_id, recorder=recorder, owner=user, child=body.child)
+    except Exception:
+        # refused after all (another request took the last place meanwhile): the record is
+        # ended rather than left "running"
+        try:
+            recorder.finish(PlaySession(level, profile, body.seed).result().summary())
+        except Exception:
+            pass
+        raise
     if ghost is not None:
         live.set_ghost(ghost)
     return live_json(request, live)
@@ -107,7 +122,7 @@ def list_live(user: User, request: Request) -> list[dict[str, Any]]:
 
 
 @router.get("/{session_id}")
-def get_session(session_id: int, user: User, request: Request) -> dict[str, Any]:
+def get_session(session_id: SessionId, user: User, request: Request) -> dict[str, Any]:
     data = records.show_session(request.app.state.store, user, session_id)
     live = request.app.state.live.get(session_id)
     data["live"] = live_json(request, live) if live is not None and live.owner == user else None
@@ -115,12 +130,12 @@ def get_session(session_id: int, user: User, request: Request) -> dict[str, Any]
 
 
 @router.get("/{session_id}/export")
-def export_session(session_id: int, user: User, request: Request) -> dict[str, Any]:
+def export_session(session_id: SessionId, user: User, request: Request) -> dict[str, Any]:
     return records.export_session(request.app.state.store, user, session_id)
 
 
 @router.post("/{session_id}/commands")
-def command(session_id: int, user: User, request: Request, body: Annotated[dict[str, Any], Body()]) -> dict[str, Any]:
+def command(session_id: SessionId, user: User, request: Request, body: Annotated[dict[str, Any], Body()]) -> dict[str, Any]:
     """One command, as on the WebSocket (``{"go": true}``, ``{"profile": "visual-delayed"}``,
     ``{"tune": {"visual_delay_s": 0.5}}`` ...). A bad one is 422 and changes nothing."""
     live = own_live(request, user, session_id)
@@ -132,7 +147,7 @@ def command(session_id: int, user: User, request: Request, body: Annotated[dict[
 
 
 @router.put("/{session_id}/ghost")
-def set_ghost(session_id: int, body: GhostBody, user: User, request: Request) -> dict[str, Any]:
+def set_ghost(session_id: SessionId, body: GhostBody, user: User, request: Request) -> dict[str, Any]:
     """Run a ghost robot with another profile on the same layout and seed (null: remove it)."""
     live = own_live(request, user, session_id)
     profile = None if body.profile is None else resolve_profile(request.app.state.store, user, body.profile, "body.profile")
@@ -141,13 +156,13 @@ def set_ghost(session_id: int, body: GhostBody, user: User, request: Request) ->
 
 
 @router.post("/{session_id}/end")
-def end_session(session_id: int, user: User, request: Request) -> dict[str, Any]:
+def end_session(session_id: SessionId, user: User, request: Request) -> dict[str, Any]:
     own_live(request, user, session_id)
     return {"ended": session_id, "summary": request.app.state.live.end(session_id)}
 
 
 @router.get("/{session_id}/summary.png", response_class=Response)
-def summary_picture(session_id: int, user: User, request: Request) -> Response:
+def summary_picture(session_id: SessionId, user: User, request: Request) -> Response:
     """The session's path in the arena beside the field's activation over time."""
     from game.replay import replay_record
     from game.summary import session_figure

@@ -402,10 +402,46 @@ class LiveSessions:
         return result
 
     def end_all(self) -> int:
+        """End every live session; one that fails to end (its record gone, the database away)
+        is still dropped and does not stop the others. Returns how many there were."""
         ids = list(self._by_id)
         for session_id in ids:
-            self.end(session_id)
+            try:
+                self.end(session_id)
+            except Exception:
+                self._drop(session_id)
         return len(ids)
+
+    def _drop(self, session_id: int) -> LiveSession | None:
+        with self._lock:
+            live = self._by_id.pop(session_id, None)
+            if live is not None:
+                self._by_code.pop(live.code, None)
+        return live
+
+    def _failed(self, live: LiveSession) -> None:
+        """A session whose step raised: out of the registry (id and play code), closed as far as
+        it can be (its record gets its summary), its watchers told it has ended."""
+        if self._by_id.get(live.id) is live:
+            self._drop(live.id)
+        try:
+            with live.lock:
+                if not live.session.closed:
+                    live.session.close()
+        except Exception:  # the record could not be finished: the next start marks it interrupted
+            live.session.closed = True
+        try:
+            frame = live.full_frame()
+        except Exception:
+            frame = None
+        if frame is not None:
+            for watcher in list(live.watchers):
+                watcher.offer(frame)
+        for callback in self.on_end:
+            try:
+                callback(live)
+            except Exception:
+                pass
 
     # -------------------------------------------------------------- watchers
     def watch(self, live: LiveSession) -> Watcher:
@@ -458,7 +494,7 @@ class LiveSessions:
                     frame = live.tick(steps)
                 except Exception as error:  # one broken session must not stop the others
                     frame = json.dumps({"type": "error", "error": f"session {live.id} failed: {error}"})
-                    self._by_id.pop(live.id, None)
+                    self._failed(live)
                 for watcher in list(live.watchers):
                     watcher.offer(frame)  # the same encoded frame for every watcher; never waits
             for gone in set(carried) - set(self._by_id):

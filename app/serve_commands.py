@@ -17,6 +17,7 @@ def register(commands: argparse._SubParsersAction) -> None:
     serve.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine only)")
     serve.add_argument("--port", type=int, default=8000, help="web port (default 8000)")
     serve.add_argument("--viser-port", type=int, default=8080, help="viser 3-D console port (default 8080; 0: no console)")
+    serve.add_argument("--viser-host", default="127.0.0.1", help="address the viser console listens on (default 127.0.0.1, whatever --host says)")
     serve.add_argument("--database", default=None, metavar="URL", help="database URL (default $BINDBOT_DATABASE_URL or ./data/bindbot.db)")
     serve.set_defaults(handler=_serve)
 
@@ -59,15 +60,17 @@ def _serve(args: argparse.Namespace) -> int:
     viser_port = _port(args.viser_port, "--viser-port") or None
     if viser_port == port:
         raise UsageError("--viser-port: must differ from --port")
-    settings = Settings(database_url=args.database, viser_port=viser_port, viser_host=args.host)
+    settings = Settings(database_url=args.database, viser_port=viser_port, viser_host=args.viser_host)
     app = create_app(settings)
     shown = "localhost" if args.host in ("127.0.0.1", "::1") else args.host
+    viser_shown = "localhost" if args.viser_host in ("127.0.0.1", "::1") else args.viser_host
     print(f"bindbot: therapist page  http://{shown}:{port}/therapist", flush=True)
     print(f"bindbot: REST API docs   http://{shown}:{port}/docs", flush=True)
     if viser_port:
-        print(f"bindbot: viser console   http://{shown}:{viser_port}/", flush=True)
-    if args.host not in ("127.0.0.1", "localhost", "::1"):
-        print(f"bindbot: note: listening on {args.host}, reachable from other machines", file=sys.stderr)
+        print(f"bindbot: viser console   http://{viser_shown}:{viser_port}/  (access token: on the therapist page)", flush=True)
+    for what, host in (("", args.host), ("the viser console ", args.viser_host if viser_port else "127.0.0.1")):
+        if host not in ("127.0.0.1", "localhost", "::1"):
+            print(f"bindbot: note: {what}listening on {host}, reachable from other machines", file=sys.stderr)
     uvicorn.run(app, host=args.host, port=port, log_level="warning", **UVICORN_OPTIONS)
     print("bindbot: stopped; live sessions were recorded as ended", flush=True)
     return 0

@@ -5,13 +5,20 @@ viser cannot be mounted inside FastAPI, so it runs its own server; a small threa
 chosen live session ~20 times a second (floor, walls, obstacles, target, the e-puck with a
 heading arrow, its trail, the field's 36 activations as bars fanned round the robot, a ghost
 robot) and updates a u(x) plot with both cue inputs. The GUI acts through the same
-``LiveSession.command`` as the sockets. One selection is shared by everyone looking at the
-console (it is a therapist's tool, normally one at a time). No share URL is ever requested.
+``LiveSession.command`` as the sockets. No share URL is ever requested.
+
+Access: viser has no login, and viser 1.1.1's clients do not tell the server their page's
+address (no query string reaches it), so a client that connects sees only an "Access token"
+box. Each therapist has a random token (``token_for``, handed out by ``/api/me`` and with each
+live session as ``viser_token``); the right one unlocks a console of that client's own (its
+GUI and 3-D scene are per-client, ``client.gui`` / ``client.scene``) that lists and commands only
+that therapist's live sessions. Play codes are never shown.
 """
 
 from __future__ import annotations
 
 import math
+import secrets
 import threading
 import time
 
@@ -59,59 +66,27 @@ def _yaw(deg: float) -> tuple[float, float, float, float]:
     return (math.cos(half), 0.0, 0.0, math.sin(half))
 
 
-class ViserConsole:
-    def __init__(self, live: LiveSessions, host: str = "127.0.0.1", port: int = 8080) -> None:
-        self.live = live
-        self.server = viser.ViserServer(host=host, port=port, verbose=False)
-        self.url = f"http://{'localhost' if host in ('127.0.0.1', '::1') else host}:{self.server.get_port()}/"
+MAX_TOKEN_TRIES = 5  # wrong tokens a client may try before its box is disabled
+
+
+class ConsoleView:
+    """One unlocked client's console: its own GUI, scene nodes and chosen session, over the
+    live sessions of one therapist (``owner``)."""
+
+    def __init__(self, console: "ViserConsole", client, owner: str) -> None:
+        self.console, self.client, self.owner = console, client, owner
         self.current: LiveSession | None = None
         self._drawn_layout: tuple | None = None
         self._nodes: dict | None = None
-        self._stop = threading.Event()
-        self._camera_bounds: tuple[float, float, float, float] | None = None
-        self._fit_camera(DEFAULT_ARENA)
-        self.server.on_client_connect(self._on_connect)
+        self._item_nodes: list[str] = []
+        self._syncing = False  # set while the console itself moves the GUI: nothing is sent
         self._build_gui()
-        self.server.scene.on_click()(self._on_click)
-        self.thread = threading.Thread(target=self._run, name="bindbot-viser", daemon=True)
-        self.thread.start()
-
-    # -------------------------------------------------------------- camera
-    def _fit_camera(self, bounds: tuple[float, float, float, float]) -> None:
-        """Frame this arena: for clients that connect from now on (and their "Reset View"), and
-        move the cameras of those already here (only when the arena's size changes)."""
-        if bounds == self._camera_bounds:
-            return
-        self._camera_bounds = bounds
-        position, look_at, fov = camera_for(bounds)
-        camera = self.server.initial_camera
-        camera.up = (0.0, 0.0, 1.0)
-        camera.fov = fov
-        camera.look_at = look_at
-        camera.position = position
-        for client in list(self.server.get_clients().values()):
-            self._aim(client)
-
-    def _aim(self, client) -> None:
-        if self._camera_bounds is None:
-            return
-        position, look_at, fov = camera_for(self._camera_bounds)
-        try:
-            with client.atomic():
-                client.camera.up_direction = (0.0, 0.0, 1.0)
-                client.camera.fov = fov
-                client.camera.position = position  # (this setter drags look_at along: set it after)
-                client.camera.look_at = look_at
-        except Exception:  # a client leaving meanwhile
-            pass
-
-    def _on_connect(self, client) -> None:
-        self._aim(client)
+        client.scene.on_click()(self._on_click)
 
     # -------------------------------------------------------------- GUI
     def _build_gui(self) -> None:
-        gui = self.server.gui
-        gui.add_markdown("**bindbot console** — click the floor to place the target")
+        gui = self.client.gui
+        self.title = gui.add_markdown(f"**bindbot console** ({self.owner}) — click the floor to place the target")
         self.choose = gui.add_dropdown("Live session", [NONE], initial_value=NONE)
         self.profile = gui.add_dropdown("Profile", list(BUILTIN_NAMES), initial_value="typical")
         self.visual = gui.add_slider("Visual delay (s)", min=0.0, max=3.0, step=0.05, initial_value=0.0)
@@ -142,9 +117,15 @@ class ViserConsole:
         stop.on_click(lambda _: self._command({"stop": True}))
         reset.on_click(lambda _: self._command({"reset": True}))
 
+    def sessions(self) -> list[LiveSession]:
+        """The live sessions this view may see and command: its therapist's own."""
+        return [live for live in self.console.live.all() if live.owner == self.owner]
+
     def _command(self, command: dict) -> None:
+        if self._syncing:  # the console moving its own GUI (a session chosen): not a request
+            return
         live = self.current
-        if live is None or live.session.closed:
+        if live is None or live.session.closed or live.owner != self.owner:
             return
         try:
             live.command(command)
@@ -153,17 +134,29 @@ class ViserConsole:
             self.status.content = f"*{error}*"
 
     def _set_ghost(self) -> None:
-        if self.current is not None:
-            name = self.ghost.value
-            self.current.set_ghost(None if name == "(none)" else builtin_profile(name))
+        if self._syncing or self.current is None:
+            return
+        name = self.ghost.value
+        self.current.set_ghost(None if name == "(none)" else builtin_profile(name))
 
     def _select(self) -> None:
         value = self.choose.value
-        self.current = next((live for live in self.live.all() if self._label(live) == value), None)
+        self.current = next((live for live in self.sessions() if ViserConsole._label(live) == value), None)
         self._drawn_layout = None
         if self.current is not None:
-            profile = self.current.session.profile
-            self.visual.value, self.proprio.value, self.window.value = profile.visual_delay_s, profile.proprio_delay_s, profile.window_s
+            with self.current.lock:
+                profile = self.current.session.profile
+                ghost = self.current.ghost
+            self._syncing = True  # viser calls on_update for assigned values too
+            try:
+                self.visual.value, self.proprio.value, self.window.value = profile.visual_delay_s, profile.proprio_delay_s, profile.window_s
+                if profile.name in BUILTIN_NAMES:
+                    self.profile.value = profile.name
+                ghost_name = ghost.profile.name if ghost is not None else "(none)"
+                if ghost_name in self.ghost.options:
+                    self.ghost.value = ghost_name
+            finally:
+                self._syncing = False
 
     def _on_click(self, event) -> None:
         # where the click's ray meets the floor (z = 0) is where the target goes
@@ -180,31 +173,20 @@ class ViserConsole:
         command = {"move": {"id": targets[0], "x": round(x, 3), "y": round(y, 3)}} if targets else {"place": {"kind": "target", "x": round(x, 3), "y": round(y, 3)}}
         self._command(command)
 
-    @staticmethod
-    def _label(live: LiveSession) -> str:
-        return f"#{live.id} {live.child or ''} {live.session.level.name} ({live.code})"
-
-    # -------------------------------------------------------------- drawing
-    def _run(self) -> None:
-        while not self._stop.wait(1.0 / REDRAW_HZ):
-            try:
-                self._refresh_choices()
-                if self.current is not None:
-                    self._draw(self.current)
-            except Exception:  # a session ending mid-draw: next round
-                time.sleep(0.2)
-
-    def _refresh_choices(self) -> None:
-        options = [self._label(live) for live in self.live.all()] or [NONE]
+    def refresh_choices(self) -> None:
+        options = [ViserConsole._label(live) for live in self.sessions()] or [NONE]
         if tuple(options) != tuple(self.choose.options):
             self.choose.options = options
-        if self.current is None or self.current.session.closed or self._label(self.current) not in options:
+        if self.current is None or self.current.session.closed or ViserConsole._label(self.current) not in options:
             if self.choose.value != options[0]:
                 self.choose.value = options[0]
             self._select()
 
-    def _draw(self, live: LiveSession) -> None:
-        scene = self.server.scene
+    # -------------------------------------------------------------- drawing
+    def draw(self) -> None:
+        live = self.current
+        if live is None:
+            return
         with live.lock:
             snap = live.session.snapshot()
             ghost = live.ghost.snapshot(events_from=len(live.ghost.events)) if live.ghost is not None else None
@@ -247,7 +229,7 @@ class ViserConsole:
         """The robot, its heading arrow, trail, field bars and the ghost: made once and then moved
         (re-adding a node of the same name each frame does not move it in the browser)."""
         if self._nodes is None:
-            scene = self.server.scene
+            scene = self.client.scene
             self._nodes = {
                 "robot": scene.add_cylinder("/robot", radius=0.037, height=0.05, color=(240, 240, 240)),
                 "heading": scene.add_line_segments("/robot_heading", np.zeros((1, 2, 3)), colors=(217, 72, 15), thickness=0.012),
@@ -261,9 +243,9 @@ class ViserConsole:
         return self._nodes
 
     def _draw_static(self, level, items: list[dict]) -> None:
-        scene = self.server.scene
+        scene = self.client.scene
         a = level.arena
-        self._fit_camera((a.xmin, a.ymin, a.xmax, a.ymax))
+        self.console._fit_camera((a.xmin, a.ymin, a.xmax, a.ymax))
         w, h = a.xmax - a.xmin, a.ymax - a.ymin
         cx, cy = (a.xmin + a.xmax) / 2, (a.ymin + a.ymax) / 2
         scene.add_box("/floor", color=(250, 246, 232), dimensions=(w, h, 0.002), position=(cx, cy, -0.001))
@@ -271,7 +253,7 @@ class ViserConsole:
             "s": (cx, a.ymin, w, 0.01), "n": (cx, a.ymax, w, 0.01), "w": (a.xmin, cy, 0.01, h), "e": (a.xmax, cy, 0.01, h)
         }.items():
             scene.add_box(f"/walls/{name}", color=(31, 42, 68), dimensions=(dx, dy, 0.05), position=(px, py, 0.025))
-        for old in list(getattr(self, "_item_nodes", [])):
+        for old in list(self._item_nodes):
             try:
                 scene.remove_by_name(old)
             except Exception:
@@ -288,6 +270,132 @@ class ViserConsole:
             else:
                 scene.add_icosphere(name, radius=max(item["radius"], 0.02), color=(242, 183, 5), position=(item["x"], item["y"], 0.03))
             self._item_nodes.append(name)
+
+
+class ViserConsole:
+    def __init__(self, live: LiveSessions, host: str = "127.0.0.1", port: int = 8080) -> None:
+        self.live = live
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.url = f"http://{'localhost' if host in ('127.0.0.1', '::1') else host}:{self.server.get_port()}/"
+        self._tokens: dict[str, str] = {}  # token -> therapist
+        self._token_of: dict[str, str] = {}  # therapist -> token
+        self._tokens_lock = threading.Lock()
+        self.views: dict[int, ConsoleView] = {}  # client id -> its unlocked console
+        self._views_lock = threading.Lock()
+        self._stop = threading.Event()
+        self._camera_bounds: tuple[float, float, float, float] | None = None
+        self._fit_camera(DEFAULT_ARENA)
+        self.server.on_client_connect(self._on_connect)
+        self.server.on_client_disconnect(self._on_disconnect)
+        self.thread = threading.Thread(target=self._run, name="bindbot-viser", daemon=True)
+        self.thread.start()
+
+    # -------------------------------------------------------------- access
+    def token_for(self, username: str) -> str:
+        """This therapist's console token (made on first use, kept while the server runs)."""
+        with self._tokens_lock:
+            token = self._token_of.get(username)
+            if token is None:
+                token = secrets.token_urlsafe(16)
+                self._token_of[username] = token
+                self._tokens[token] = username
+            return token
+
+    def owner_for(self, token: str) -> str | None:
+        """The therapist whose token this is, or None (compared in constant time)."""
+        token = (token or "").strip()
+        with self._tokens_lock:
+            known = list(self._tokens.items())
+        owner = None
+        for candidate, username in known:
+            if secrets.compare_digest(candidate.encode(), token.encode()):
+                owner = username
+        return owner
+
+    def _on_connect(self, client) -> None:
+        self._aim(client)
+        gui = client.gui
+        note = gui.add_markdown("**bindbot console** — enter your access token (the therapist page shows it beside the console link)")
+        box = gui.add_text("Access token", initial_value="")
+        unlock = gui.add_button("Unlock")
+        message = gui.add_markdown("")
+        tries = [0]
+
+        def try_unlock(_event=None) -> None:
+            if client.client_id in self.views:
+                return
+            owner = self.owner_for(box.value)
+            if owner is None:
+                tries[0] += 1
+                message.content = "*wrong token*"
+                if tries[0] >= MAX_TOKEN_TRIES:
+                    box.disabled = unlock.disabled = True
+                    message.content = "*too many wrong tokens: reload the page to try again*"
+                return
+            for handle in (note, box, unlock, message):
+                handle.remove()
+            self.unlock(client, owner)
+
+        unlock.on_click(try_unlock)
+
+    def unlock(self, client, owner: str) -> ConsoleView:
+        view = ConsoleView(self, client, owner)
+        with self._views_lock:
+            self.views[client.client_id] = view
+        return view
+
+    def _on_disconnect(self, client) -> None:
+        with self._views_lock:
+            self.views.pop(client.client_id, None)
+
+    # -------------------------------------------------------------- camera
+    def _fit_camera(self, bounds: tuple[float, float, float, float]) -> None:
+        """Frame this arena: for clients that connect from now on (and their "Reset View"), and
+        move the cameras of those already here (only when the arena's size changes)."""
+        if bounds == self._camera_bounds:
+            return
+        self._camera_bounds = bounds
+        position, look_at, fov = camera_for(bounds)
+        camera = self.server.initial_camera
+        camera.up = (0.0, 0.0, 1.0)
+        camera.fov = fov
+        camera.look_at = look_at
+        camera.position = position
+        for client in list(self.server.get_clients().values()):
+            self._aim(client)
+
+    def _aim(self, client) -> None:
+        if self._camera_bounds is None:
+            return
+        position, look_at, fov = camera_for(self._camera_bounds)
+        try:
+            with client.atomic():
+                client.camera.up_direction = (0.0, 0.0, 1.0)
+                client.camera.fov = fov
+                client.camera.position = position  # (this setter drags look_at along: set it after)
+                client.camera.look_at = look_at
+        except Exception:  # a client leaving meanwhile
+            pass
+
+    @staticmethod
+    def _label(live: LiveSession) -> str:
+        # no play code: the console is for steering, and a code would let its reader join as the child
+        return f"#{live.id} {live.child or ''} {live.session.level.name}"
+
+    # -------------------------------------------------------------- drawing
+    def _run(self) -> None:
+        while not self._stop.wait(1.0 / REDRAW_HZ):
+            with self._views_lock:
+                views = list(self.views.values())
+            connected = self.server.get_clients()
+            for view in views:
+                if getattr(view.client, "client_id", None) is not None and view.client.client_id not in connected:
+                    continue  # gone: its disconnect callback drops it
+                try:
+                    view.refresh_choices()
+                    view.draw()
+                except Exception:  # a session ending mid-draw, a client leaving: next round
+                    time.sleep(0.05)
 
     def stop(self) -> None:
         self._stop.set()

@@ -85,6 +85,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.live = LiveSessions(settings.limits)
     app.state.logins = Sessions()
     app.state.viser_url = None
+    app.state.console = None
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(_request: Request, error: RequestValidationError) -> JSONResponse:

@@ -131,6 +131,8 @@ def _handle(live: LiveSession, text: str, child: bool) -> dict[str, Any]:
         data = json.loads(text)
     except ValueError as error:
         return {"type": "error", "ref": None, "field": None, "error": f"not JSON: {error}"}
+    except RecursionError:  # "[[[[...]]]]" nested past the parser's depth
+        return {"type": "error", "ref": None, "field": None, "error": "not a command: nested too deeply"}
     if isinstance(data, dict) and "command" in data:
         ref = data.get("ref")
         if not isinstance(ref, (int, str, type(None))) or set(data) - {"ref", "command"}:

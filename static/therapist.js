@@ -90,6 +90,8 @@
     $("play-link").href = url; $("play-link").textContent = `${url}  (code ${live.code})`;
     $("viser-link").hidden = !live.viser_url;
     if (live.viser_url) $("viser-link").href = live.viser_url;
+    $("viser-token").hidden = !live.viser_token;
+    $("viser-token-value").textContent = live.viser_token || "";
     $("live-events").innerHTML = "";
     compareLevels();
     const proto = location.protocol === "https:" ? "wss" : "ws";

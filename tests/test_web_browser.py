@@ -134,8 +134,23 @@ def test_viser_console_renders_the_live_session(database):
         console = server.app.state.console
         page.goto(session["viser_url"])
         page.wait_for_selector("canvas", timeout=30_000)
+        # without the token: no session listed, nothing unlocked
+        page.wait_for_selector("text=Access token", timeout=30_000)
+        page.wait_for_timeout(500)
+        assert console.views == {} and f"#{session['id']}" not in page.inner_text("body")
+        assert session["code"] not in page.inner_text("body")
+        box = page.locator("input:visible").last  # (viser's label is not tied to its input)
+        box.fill("not-the-token")
+        page.get_by_role("button", name="Unlock").click()
+        page.wait_for_selector("text=wrong token")
+        assert console.views == {}
+        box.fill(session["viser_token"])
+        page.get_by_role("button", name="Unlock").click()
         page.wait_for_timeout(4000)  # the console picks the session and draws it
-        assert console.current is not None and console.current.id == session["id"]
+        assert len(console.views) == 1
+        view = next(iter(console.views.values()))
+        assert view.current is not None and view.current.id == session["id"]
+        assert session["code"] not in page.inner_text("body")
         shot = page.screenshot(path=str(DOCS / "screenshot-viser.png"))
         from io import BytesIO
 
@@ -145,6 +160,6 @@ def test_viser_console_renders_the_live_session(database):
         colours = {pixels.getpixel((x, y)) for x in range(64) for y in range(40)}
         assert len(colours) > 20, "the console looks blank"
         # a GUI change reaches the live session
-        console.window.value = 1.0
+        view.window.value = 1.0
         page.wait_for_timeout(300)
         assert server.app.state.live.get(session["id"]).session.profile.window_s == 1.0

@@ -43,13 +43,22 @@ class SessionRecorder:
         self._db = store._sessionmaker()
 
     def record(self, event: Event) -> None:
-        repository.add_event(self._db, self.session_id, event)
-        self._db.commit()
+        try:
+            repository.add_event(self._db, self.session_id, event)
+            self._db.commit()
+        except Exception:
+            self._db.rollback()  # a failed write leaves the session usable for the next one
+            raise
 
     def finish(self, summary: dict[str, Any]) -> None:
-        repository.finish_session(self._db, self.session_id, summary)
-        self._db.commit()
-        self._db.close()
+        try:
+            repository.finish_session(self._db, self.session_id, summary)
+            self._db.commit()
+        except Exception:
+            self._db.rollback()
+            raise
+        finally:
+            self._db.close()
 
 
 class Store:

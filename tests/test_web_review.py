@@ -1,0 +1,232 @@
+"""Fixes from a review of the web layer: the viser console's access token and binding, deleting a
+child with a live session, a failing session dropped whole, deep JSON on a socket, huge ids, the
+console's own slider updates, and a refused start leaving no "running" record."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from fastapi.testclient import TestClient
+from websockets.sync.client import connect
+
+from app.live import LiveSessions, Refused
+from app.server_bench import free_port
+from app.web import Settings, create_app
+from game.levels import builtin_level
+from game.profiles import Profile, builtin_profile
+from game.store import Store
+from web_fixtures import PASSWORD, add_therapist, live_server
+
+
+def _login(app, name: str, enter: bool = True) -> TestClient:
+    client = TestClient(app)
+    if enter:
+        client.__enter__()
+    assert client.post("/api/login", json={"username": name, "password": PASSWORD}).status_code == 200
+    return client
+
+
+@pytest.fixture
+def app(database_url):
+    add_therapist(database_url, "ana")
+    add_therapist(database_url, "ben")
+    return create_app(Settings(database_url=database_url))
+
+
+@pytest.fixture
+def ana(app):
+    client = _login(app, "ana")
+    yield client
+    client.__exit__(None, None, None)
+
+
+# ------------------------------------------------------------------ 1. the viser console's access
+def test_serve_binds_the_console_to_localhost_unless_viser_host_is_given(monkeypatch):
+    import uvicorn
+
+    import app.web
+    from app.cli import main
+
+    seen = []
+    monkeypatch.setattr(app.web, "create_app", lambda settings: seen.append(settings) or object())
+    monkeypatch.setattr(uvicorn, "run", lambda *a, **k: None)
+    assert main(["serve", "--host", "0.0.0.0"]) == 0
+    assert seen[-1].viser_host == "127.0.0.1"
+    assert main(["serve", "--host", "0.0.0.0", "--viser-host", "0.0.0.0"]) == 0
+    assert seen[-1].viser_host == "0.0.0.0"
+
+
+def test_the_console_needs_the_therapists_token_and_never_shows_play_codes(database_url):
+    from app.viser_console import ConsoleView, ViserConsole
+
+    add_therapist(database_url, "ana")
+    add_therapist(database_url, "ben")
+    app = create_app(Settings(database_url=database_url, viser_port=free_port()))
+    with TestClient(app) as client:
+        assert client.post("/api/login", json={"username": "ana", "password": PASSWORD}).status_code == 200
+        me = client.get("/api/me").json()
+        console: ViserConsole = app.state.console
+        assert me["viser_url"] and me["viser_token"] == console.token_for("ana")
+        started = client.post("/api/sessions", json={"level": "reach-the-star"}).json()
+        assert started["viser_token"] == me["viser_token"]
+        assert me["viser_token"] not in me["viser_url"]  # (viser cannot read it from the address)
+        live = app.state.live.get(started["id"])
+        other = app.state.live.start(builtin_level("free-play"), builtin_profile("typical"), owner="ben")
+        # no token, a wrong one, someone else's: nothing unlocked
+        assert console.owner_for("") is None and console.owner_for("nope") is None
+        assert console.owner_for(console.token_for("ben")) == "ben" != console.owner_for(me["viser_token"])
+        assert console.owner_for(me["viser_token"]) == "ana"
+        assert console.views == {}  # nobody has unlocked a console
+        # an unlocked view lists its therapist's sessions only, without their play codes
+        view = ConsoleView(console, console.server, "ana")  # (the server stands in for a client)
+        view.refresh_choices()
+        assert view.current is live
+        assert all(live.code not in option and other.code not in option for option in view.choose.options)
+        assert not any(f"#{other.id} " in option for option in view.choose.options)
+        assert live.code not in ViserConsole._label(live)
+
+
+# ------------------------------------------------------------------ 6. the console's own updates
+def test_choosing_a_session_in_the_console_sends_no_tune(database_url):
+    from app.viser_console import ConsoleView, ViserConsole
+
+    live_sessions = LiveSessions()
+    console = ViserConsole(live_sessions, port=free_port())
+    try:
+        profile = Profile.model_validate({**builtin_profile("typical").model_dump(mode="json"), "visual_delay_s": 0.5, "window_s": 1.0})
+        live = live_sessions.start(builtin_level("free-play"), profile, owner="ana")
+        view = ConsoleView(console, console.server, "ana")
+        view.refresh_choices()
+        assert view.current is live
+        assert view.visual.value == 0.5 and view.window.value == 1.0  # the sliders show the session
+        assert [e.type for e in live.session.events if e.type == "profile_changed"] == []
+        assert live.session.profile.visual_delay_s == 0.5
+        view.window.value = 1.5  # a real change still reaches the session
+        assert live.session.profile.window_s == 1.5
+    finally:
+        console.stop()
+
+
+# ------------------------------------------------------------------ 2. deleting a child that plays
+def test_deleting_a_child_with_a_live_session_is_a_409_and_the_session_goes_on(app, ana):
+    assert ana.post("/api/children", json={"code": "C-7", "nickname": "Kit"}).status_code in (200, 201)
+    started = ana.post("/api/sessions", json={"child": "C-7", "level": "reach-the-star"}).json()
+    refused = ana.delete("/api/children/C-7")
+    assert refused.status_code == 409 and "live session" in refused.json()["detail"]
+    assert ana.post(f"/api/sessions/{started['id']}/commands", json={"go": True}).status_code == 200
+    assert ana.post(f"/api/sessions/{started['id']}/end").status_code == 200
+    assert ana.delete("/api/children/C-7").status_code == 200
+    assert ana.get("/api/children/C-7").status_code == 404
+
+
+def test_a_failed_event_write_is_rolled_back_and_end_all_goes_on(database_url):
+    store = Store(database_url)
+    try:
+        level, profile = builtin_level("reach-the-star"), builtin_profile("typical")
+        live_sessions = LiveSessions()
+        broken_recorder = store.start_session(level, profile, 0, child_code="C-1")
+        broken = live_sessions.start(level, profile, session_id=broken_recorder.session_id, recorder=broken_recorder)
+        good_recorder = store.start_session(level, profile, 0)
+        good = live_sessions.start(level, profile, session_id=good_recorder.session_id, recorder=good_recorder)
+        store.delete_child("C-1")  # the child and the broken session's record are gone
+        with pytest.raises(Exception):
+            broken.command({"go": True})
+        with pytest.raises(Exception) as second:  # fails cleanly again: not PendingRollbackError
+            broken.command({"stop": True})
+        assert "PendingRollback" not in type(second.value).__name__
+        assert live_sessions.end_all() == 2
+        assert live_sessions.all() == [] and live_sessions.by_code(good.code) is None
+        assert store.show_session(good.id)["state"] == "finished"
+    finally:
+        store.close()
+
+
+# ------------------------------------------------------------------ 3. a session whose step raised
+def test_a_session_whose_step_raised_is_dropped_by_id_and_code_and_ended(database_url):
+    import asyncio
+
+    store = Store(database_url)
+    try:
+        level, profile = builtin_level("reach-the-star"), builtin_profile("typical")
+        live_sessions = LiveSessions()
+        recorder = store.start_session(level, profile, 0)
+        live = live_sessions.start(level, profile, session_id=recorder.session_id, recorder=recorder)
+        live.command({"go": True})
+
+        def boom() -> None:
+            raise RuntimeError("broken step")
+
+        live.session.step = boom
+
+        async def run() -> None:
+            live_sessions.start_loop()
+            await asyncio.sleep(0.3)
+            await live_sessions.stop_loop()
+
+        asyncio.run(run())
+        assert live_sessions.get(live.id) is None and live_sessions.by_code(live.code) is None
+        assert live.session.closed
+        assert store.show_session(live.id)["state"] == "finished"
+    finally:
+        store.close()
+
+
+# ------------------------------------------------------------------ 4. deep JSON on a socket
+def test_deeply_nested_json_gets_an_error_frame_and_the_stream_goes_on(tmp_path):
+    url = f"sqlite:///{tmp_path / 'ws.db'}"
+    add_therapist(url, "ana")
+    with live_server(url) as server:
+        client = server.login("ana")
+        started = client.post("/api/sessions", json={"level": "reach-the-star"}).json()
+        with connect(f"{server.ws_url}/ws/play/{started['code']}") as ws:
+            assert json.loads(ws.recv(timeout=5))["type"] == "hello"
+            ws.send("[" * 2000 + "]" * 2000)
+            replies = []
+            while not any(m["type"] == "error" for m in replies):
+                message = json.loads(ws.recv(timeout=5))
+                if message["type"] != "frame":
+                    replies.append(message)
+            assert "nested" in replies[-1]["error"]
+            ws.send(json.dumps({"ref": 1, "command": {"go": True}}))
+            while True:
+                message = json.loads(ws.recv(timeout=5))
+                if message["type"] == "ack":
+                    assert message["ref"] == 1
+                    break
+        client.close()
+
+
+# ------------------------------------------------------------------ 5. huge ids
+@pytest.mark.parametrize("method,path", [
+    ("get", "/api/sessions/{id}"),
+    ("get", "/api/sessions/{id}/export"),
+    ("post", "/api/sessions/{id}/end"),
+    ("get", "/api/sessions/{id}/summary.png"),
+])
+@pytest.mark.parametrize("session_id", ["99999999999999999999", "0", "-1"])
+def test_out_of_range_session_ids_are_a_422_naming_the_parameter(ana, method, path, session_id):
+    response = getattr(ana, method)(path.format(id=session_id))
+    assert response.status_code == 422, response.text
+    assert response.json()["error"].startswith("path.session_id")
+
+
+def test_a_huge_session_in_a_compare_body_is_a_422(ana):
+    response = ana.post("/api/compare", json={"session": 99999999999999999999, "profile_a": "typical", "profile_b": "typical"})
+    assert response.status_code == 422, response.text
+    assert response.json()["error"].startswith("body.session")
+
+
+# ------------------------------------------------------------------ 7. a refused start
+def test_a_start_refused_at_the_last_moment_leaves_no_running_record(app, ana, monkeypatch):
+    live_sessions = app.state.live
+
+    def refuse(*args, **kwargs):
+        raise Refused("this server already runs 1 live sessions (its limit); end one first", status=503)
+
+    monkeypatch.setattr(live_sessions, "start", refuse)
+    response = ana.post("/api/sessions", json={"level": "reach-the-star"})
+    assert response.status_code == 503
+    store = app.state.store
+    assert [row["state"] for row in store.list_sessions()] in ([], ["finished"])
+    assert all(row["state"] != "running" for row in store.list_sessions())
