@@ -246,10 +246,11 @@ class Simulation:
         u = self.field.step(self.visual_input + self.proprio_input)
         self._steps += 1
         now = self._steps * cfg.dt
-        if self.first_output_at is None and self._target_direction_deg() is not None:
-            if output_at(u, self.space, self._target_direction_deg()):
+        if self.first_output_at is None:
+            cued = self._target_direction_deg()
+            if cued is not None and output_at(u, self.space, cued):
                 self.first_output_at = now
-                self._event("output", direction_deg=self._target_direction_deg(), response_time_s=now - self.cue_onset_s)
+                self._event("output", direction_deg=cued, response_time_s=now - self.cue_onset_s)
 
         # 4. the window: read the percept out into a motor decision
         if self._steps % self._window_steps == 0:
