@@ -87,8 +87,7 @@ def start_session(body: StartBody, user: User, request: Request) -> dict[str, An
     ghost = resolve_profile(store, user, body.ghost, "body.ghost") if body.ghost is not None else None
     if body.child is not None:
         records.check_child(store, user, body.child)
-    if len(live_sessions.all()) >= live_sessions.limits.max_live_sessions:
-        live_sessions.start(level, profile, body.seed)  # raises the refusal (nothing recorded)
+    live_sessions.check_room()  # refused before anything is recorded
     recorder = store.start_session(level, profile, body.seed, child_code=body.child, therapist=user, source="live")
     try:
         live = live_sessions.start(level, profile, body.seed, session_id=recorder.session_id, recorder=recorder, owner=user, child=body.child)

@@ -23,9 +23,8 @@ import math
 import secrets
 import threading
 import time
-from collections import deque
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
 import msgspec
 import numpy as np
@@ -138,6 +137,12 @@ class LiveSession:
     _ghost_cursor: int = 0
     _ghost_ids: dict[int, int] = field(default_factory=dict)
     _slow_cache: list[Any] = field(default_factory=lambda: [-1, None])
+    # the part of a step carried to the next tick; each session starts at its own phase of the
+    # step grid, so the ticks that take two steps are spread over the sessions
+    carry: float = 0.0
+
+    def __post_init__(self) -> None:
+        self.carry = (self.id * 0.6180339887) % 1.0
     _idle_key: tuple | None = None
     _idle_body: str | None = None
 
@@ -272,10 +277,6 @@ class LiveSession:
                 self._ghost_cursor = len(ghost.trail)
         return body
 
-    def _frame(self, full: bool) -> dict[str, Any]:
-        """The frame as a dict (tests and tools); the loop uses :meth:`_encode`."""
-        return {"type": "frame", "session": self.id, "frame": self.frame_no, "sent_at": time.time(), "full": full, **self._body(full)}
-
     def _encode(self, full: bool) -> str:
         """One frame as JSON text. The body is encoded by msgspec; the few values that change on
         every frame (its number, ``sent_at``) go in a header spliced in front of it. An idle
@@ -343,8 +344,6 @@ class LiveSessions:
         self._lock = threading.Lock()
         self._task: asyncio.Task[None] | None = None
         self._next_local_id = -1  # sessions without a database record get negative ids
-        self.on_end: list[Callable[[LiveSession], None]] = []
-        self.tick_seconds: deque[float] = deque(maxlen=300)  # how long each tick took (for the bench)
 
     # -------------------------------------------------------------- the registry
     def start(
@@ -359,8 +358,7 @@ class LiveSessions:
         child: str | None = None,
     ) -> LiveSession:
         with self._lock:
-            if len(self._by_id) >= self.limits.max_live_sessions:
-                raise Refused(f"this server already runs {self.limits.max_live_sessions} live sessions (its limit); end one first", status=503)
+            self.check_room()
             if session_id is None:
                 session_id, self._next_local_id = self._next_local_id, self._next_local_id - 1
             code = self._new_code()
@@ -368,6 +366,11 @@ class LiveSessions:
             self._by_id[session_id] = live
             self._by_code[code] = live
         return live
+
+    def check_room(self) -> None:
+        """Refuse (503) when the server already runs its limit of live sessions."""
+        if len(self._by_id) >= self.limits.max_live_sessions:
+            raise Refused(f"this server already runs {self.limits.max_live_sessions} live sessions (its limit); end one first", status=503)
 
     def _new_code(self) -> str:
         while True:
@@ -397,8 +400,6 @@ class LiveSessions:
         frame = live.full_frame()
         for watcher in list(live.watchers):
             watcher.offer(frame)  # a last frame with "closed": true
-        for callback in self.on_end:
-            callback(live)
         return result
 
     def end_all(self) -> int:
@@ -437,11 +438,6 @@ class LiveSessions:
         if frame is not None:
             for watcher in list(live.watchers):
                 watcher.offer(frame)
-        for callback in self.on_end:
-            try:
-                callback(live)
-            except Exception:
-                pass
 
     # -------------------------------------------------------------- watchers
     def watch(self, live: LiveSession) -> Watcher:
@@ -472,24 +468,18 @@ class LiveSessions:
         period = 1.0 / self.fps
         # steps are due by wall-clock time, so each session runs in real time at any fps
         next_tick = time.monotonic()
-        carried: dict[int, float] = {}
         last = time.monotonic()
         while True:
             now = time.monotonic()
             elapsed, last = now - last, now
-            began = time.perf_counter()
             for index, live in enumerate(self.all()):
                 if index and index % YIELD_EVERY == 0:
                     # let the watchers' senders put out the frames made so far: a session's frame
                     # leaves while later sessions are still being stepped, not after all of them
                     await asyncio.sleep(0)
-                if live.id not in carried:
-                    # a session starts at its own phase of the step grid, so the ticks that take
-                    # two steps are spread over the sessions instead of all falling on the same tick
-                    carried[live.id] = (live.id * 0.6180339887) % 1.0
-                due = carried[live.id] + elapsed / live.session.dt
+                due = live.carry + elapsed / live.session.dt
                 steps = min(int(due), MAX_STEPS_PER_TICK)
-                carried[live.id] = due - int(due)
+                live.carry = due - int(due)
                 try:
                     frame = live.tick(steps)
                 except Exception as error:  # one broken session must not stop the others
@@ -497,9 +487,6 @@ class LiveSessions:
                     self._failed(live)
                 for watcher in list(live.watchers):
                     watcher.offer(frame)  # the same encoded frame for every watcher; never waits
-            for gone in set(carried) - set(self._by_id):
-                carried.pop(gone, None)
-            self.tick_seconds.append(time.perf_counter() - began)
             next_tick += period
             delay = next_tick - time.monotonic()
             if delay < -CATCH_UP_TICKS * period:  # far behind (a long pause): start the schedule afresh
