@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from engine.figures import run_figure
+from engine.measures import path_length
 from engine.progress import progress_bar
 from engine.scene import Box, Scene, Start, Target
 from engine.simulation import SensorNoise, SimConfig, Simulation
@@ -82,11 +83,7 @@ def run_headless(request: RunRequest, progress: bool = False) -> dict[str, Any]:
     sim.reset(seed=request.seed)
     total = int(round(request.config.duration_s / request.config.dt))
     bar = progress_bar(total, progress, "simulating", unit="step")
-    while True:
-        _, _, terminated, truncated, _ = sim.step()
-        bar.update(1)
-        if terminated or truncated:
-            break
+    sim.run(on_step=bar.update)
     bar.close()
     request.out.mkdir(parents=True, exist_ok=True)
     arrays = sim.trace.arrays()
@@ -120,7 +117,7 @@ def run_record(sim: Simulation, arrays: dict) -> dict[str, Any]:
         "time_to_target_s": sim.reached_at,
         "response_time_s": sim.response_time_s,
         "collisions": sim.world.bumps,
-        "path_length_m": float(((pose[1:, :2] - pose[:-1, :2]) ** 2).sum(axis=1).__pow__(0.5).sum()),
+        "path_length_m": path_length(pose),
         "events": sim.events,
         "trajectory": {
             "columns": ["t", "x", "y", "heading_deg"],

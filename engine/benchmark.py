@@ -71,10 +71,7 @@ def closed_loop_realtime_factor(sim_seconds: float = 30.0, repeats: int = 3) -> 
 
     def run() -> None:
         sim.reset(seed=1)
-        while True:
-            _, _, terminated, truncated, _ = sim.step()
-            if terminated or truncated:
-                break
+        sim.run()
 
     return sim_seconds / _best_seconds(run, repeats)
 

@@ -18,8 +18,16 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from engine.output import OutputFunction
+
+# The engine's matrix products are small (36 x 36, batches of at most a few thousand rows), and
+# trials run in parallel processes: BLAS threads only add synchronisation, and on a busy 2-core
+# machine they cut the batched field's speed by up to 4x. One BLAS thread per process, set here,
+# where every computation that multiplies matrices starts, rather than at `import engine`, which
+# every `bindbot` command (even --help) pays for.
+threadpool_limits(limits=1, user_api="blas")
 
 
 class Field:
@@ -125,10 +133,6 @@ class Field:
         for _ in range(steps):
             self.step(stimulus)
         return self.u
-
-    def output_rate(self) -> np.ndarray:
-        """f[u] of the current state (a copy)."""
-        return self.output(self.u)
 
 
 def _per_field(value: float | np.ndarray, batch_shape: tuple[int, ...], name: str) -> float | np.ndarray:

@@ -42,3 +42,8 @@ def response_time(
         if t >= onset_s and output_at(u, space, cued_deg, tolerance_deg):
             return float(t - onset_s)
     return None
+
+
+def path_length(pose: np.ndarray) -> float:
+    """Length (m) of the path through the rows' (x, y) positions."""
+    return float(np.sum(np.hypot(*np.diff(pose[:, :2], axis=0).T)))

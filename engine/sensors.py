@@ -33,7 +33,6 @@ __all__ = [
     "IR_RANGE_M",
     "ir_response",
     "ir_distance",
-    "detected_distances",
     "IR_DETECTION_THRESHOLD",
     "IRSensors",
     "Camera",
@@ -82,16 +81,6 @@ def ir_distance(raw: np.ndarray | float, range_m: float = IR_RANGE_M) -> np.ndar
 
 
 IR_DETECTION_THRESHOLD = 50.0  # raw; F(7 cm) = 50, and sensor noise (sd 10) stays under it
-
-
-def detected_distances(raw: np.ndarray, threshold: float = IR_DETECTION_THRESHOLD) -> np.ndarray:
-    """What the robot makes of its IR readings: the distance (m) for every reading at or above the
-    detection threshold, inf for the others ("nothing there").
-
-    A controller on the real e-puck thresholds its readings the same way, because near the
-    sensor's range the noise (sd 10) is as large as the signal (F(12 cm) = 17).
-    """
-    return np.array([_detected_distance(value, threshold) for value in np.asarray(raw, dtype=float).tolist()])
 
 
 def _detected_distance(value: float, threshold: float) -> float:
@@ -160,10 +149,6 @@ class IRSensors:
         return self._noise_block[i], self._failure_block[i]
 
     @property
-    def angles_rad(self) -> np.ndarray:
-        return np.array(self._angles)
-
-    @property
     def count(self) -> int:
         return len(self._angles)
 
@@ -183,8 +168,10 @@ class IRSensors:
         return np.array(self._raw(world, rng))
 
     def detect(self, world: "World", rng: np.random.Generator, threshold: float = IR_DETECTION_THRESHOLD) -> tuple[float, ...]:
-        """One reading of every sensor, as the robot perceives it: :func:`detected_distances`
-        (metres, inf where the reading stays under the detection threshold)."""
+        """One reading of every sensor, as the robot perceives it: the distance (m) for a reading
+        at or above the detection threshold, inf ("nothing there") for the others. A controller
+        on the real e-puck thresholds its readings the same way, because near the sensor's range
+        the noise (sd 10) is as large as the signal (F(12 cm) = 17)."""
         return tuple(_detected_distance(value, threshold) for value in self._raw(world, rng))
 
     def _raw(self, world: "World", rng: np.random.Generator) -> list[float]:

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field as dataclass_field, fields, replace
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -124,23 +125,19 @@ class Trace:
 
     t: list[float] = dataclass_field(default_factory=list)
     pose: list[tuple[float, float, float]] = dataclass_field(default_factory=list)
-    odometry_heading: list[float] = dataclass_field(default_factory=list)
     u: list[np.ndarray] = dataclass_field(default_factory=list)
     visual: list[np.ndarray] = dataclass_field(default_factory=list)
     proprio: list[np.ndarray] = dataclass_field(default_factory=list)
     decision: list[float] = dataclass_field(default_factory=list)
-    wheels: list[tuple[float, float]] = dataclass_field(default_factory=list)
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {
             "t": np.array(self.t),
             "pose": np.array(self.pose).reshape(-1, 3),
-            "odometry_heading": np.array(self.odometry_heading),
             "u": np.array(self.u),
             "visual": np.array(self.visual),
             "proprio": np.array(self.proprio),
             "decision": np.array(self.decision),
-            "wheels": np.array(self.wheels).reshape(-1, 2),
         }
 
 
@@ -228,7 +225,8 @@ class Simulation:
             raise RuntimeError("call reset() before step()")
         cfg = self.config
         world = self.world
-        odometry_heading = self.odometry.pose.heading
+        estimate = self.odometry.pose  # unchanged until the world has moved, at the end of the step
+        odometry_heading = estimate.heading
         heading_deg = math.degrees(odometry_heading)
 
         # 1-2. sense, then each cue through its own delay line
@@ -262,7 +260,6 @@ class Simulation:
         else:
             # no decision at the last window boundary (none yet before the first): search
             scan_rate = None
-            estimate = self.odometry.pose
             self.search.visit(estimate.x, estimate.y)
             if self.decision_deg is None and self._steps >= self._window_steps:
                 seen = None if visual is None else visual.target_deg
@@ -278,9 +275,10 @@ class Simulation:
         self.odometry.update(*world.wheel_travel())
 
         reward = 0.0
-        for t, key in world.bump_events[self._bumps_seen :]:
-            self._event("bump", at=t, item=key)
-        self._bumps_seen = len(world.bump_events)
+        if world.bumps > self._bumps_seen:  # (bump_events is a copy: taken only when there is news)
+            for t, key in world.bump_events[self._bumps_seen :]:
+                self._event("bump", at=t, item=key)
+            self._bumps_seen = world.bumps
         if self.reached_at is None:
             target = world.target_reached()
             if target is not None:
@@ -293,6 +291,15 @@ class Simulation:
             self._event("timeout")
         self._record_step()
         return self.observation(), reward, terminated, truncated, self.info()
+
+    def run(self, on_step: Callable[[], object] | None = None) -> None:
+        """Step until the target is reached or time is up; ``on_step`` after every step."""
+        while True:
+            _, _, terminated, truncated, _ = self.step()
+            if on_step is not None:
+                on_step()
+            if terminated or truncated:
+                return
 
     # ------------------------------------------------------------------ live changes
     def set_delays(self, visual_s: float | None = None, proprio_s: float | None = None) -> None:
@@ -313,11 +320,6 @@ class Simulation:
     def set_cues(self, cues: CueModel) -> None:
         """Change the cues' amplitudes and widths while running (used from the next step)."""
         self.config = replace(self.config, cues=cues)
-
-    def mark_cue_onset(self) -> None:
-        """Restart the response-time clock (e.g. after the target moved)."""
-        self.cue_onset_s = self.time
-        self.first_output_at = None
 
     # ------------------------------------------------------------------ readouts
     @property
@@ -377,9 +379,7 @@ class Simulation:
         trace = self.trace
         trace.t.append(self.time)
         trace.pose.append((pose.x, pose.y, pose.heading))
-        trace.odometry_heading.append(self.odometry.pose.heading)
         trace.u.append(self.field.u.copy())
         trace.visual.append(self.visual_input)
         trace.proprio.append(self.proprio_input)
         trace.decision.append(math.nan if self.decision_deg is None else self.decision_deg)
-        trace.wheels.append((self.command.left, self.command.right))

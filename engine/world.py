@@ -297,12 +297,6 @@ class World:
         return pose
 
     @property
-    def robot_velocity(self) -> tuple[float, float, float]:
-        """(vx, vy, omega) of the robot body in the world frame."""
-        vx, vy = self._body.velocity
-        return (vx, vy, self._body.angular_velocity)
-
-    @property
     def wheel_speeds(self) -> tuple[float, float]:
         """The commanded (clipped) wheel speeds, m/s."""
         return self._cmd

@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 
+from engine.measures import path_length
 from engine.scene import Scene
 from engine.simulation import SimConfig, Simulation
 
@@ -19,10 +20,7 @@ PATH_SAMPLE_S = 0.1  # resolution of the path kept for figures
 def arena_trial(config: SimConfig, scene: Scene, seed: int) -> dict:
     sim = Simulation(config, scene)
     sim.reset(seed=seed)
-    while True:
-        _, _, terminated, truncated, _ = sim.step()
-        if terminated or truncated:
-            break
+    sim.run()
     arrays = sim.trace.arrays()
     t, pose = arrays["t"], arrays["pose"]
     target = scene.targets[0]
@@ -35,7 +33,7 @@ def arena_trial(config: SimConfig, scene: Scene, seed: int) -> dict:
         "reached": sim.reached_at is not None,
         "time_s": sim.reached_at,
         "collisions": sim.world.bumps,
-        "path_m": round(float(np.sum(np.hypot(*np.diff(pose[:, :2], axis=0).T))), 4),
+        "path_m": round(path_length(pose), 4),
         "initial_heading_error_deg": round(float(error[early].mean()), 3),
         "path": np.round(pose[::every, :2], 3).tolist(),
     }

@@ -48,6 +48,9 @@ def response_times(
     seen = VisualSample(direction_deg, distance_m)
     felt = ProprioSample(direction_deg, (), ())
     cues = config.cues
+    # the samples never change: each input is one fixed profile, present once its line delivers
+    visual_input = cues.visual_input(space, seen)
+    proprio_input = cues.proprio_input(space, felt, distance_m)
     stimulus = np.zeros(field.shape)
     times: list[float | None] = [None] * len(delays)
     history = [field.u.copy()] if record else None
@@ -55,8 +58,8 @@ def response_times(
         for i, (visual_line, proprio_line) in enumerate(zip(visual_lines, proprio_lines)):
             visual_line.push(seen)
             proprio_line.push(felt)
-            stimulus[i] = cues.visual_input(space, visual_line.read()) + cues.proprio_input(
-                space, proprio_line.read(), distance_m
+            stimulus[i] = (visual_input if visual_line.read() is not None else 0.0) + (
+                proprio_input if proprio_line.read() is not None else 0.0
             )
         u = field.step(stimulus)
         if history is not None:
