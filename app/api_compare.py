@@ -44,10 +44,6 @@ class CompareBody(BaseModel):
     picture: bool = Field(True, description="include the comparison figure as a base64 PNG")
 
 
-def _with_items(level: Level, items: list[Any]) -> Level:
-    return Level.model_validate({**level.to_json(), "items": [item.model_dump(mode="json") for item in items]})
-
-
 def session_layout(request: Request, user: str, session_id: int) -> Level:
     """The level with the session's layout: now, if it is live; as it ended, otherwise. Only
     your own session (anyone else's is 404, like one that does not exist)."""
@@ -56,13 +52,13 @@ def session_layout(request: Request, user: str, session_id: int) -> Level:
     live = request.app.state.live.get(session_id)
     if live is not None and live.owner == user:
         with live.lock:
-            return _with_items(live.session.level, list(live.session.layout.items.values()))
+            return live.session.layout.as_level(live.session.level)
     spec = store.export_session(session_id)["replay"]
     level = parse_level(spec["level"], "session.level")
     layout = Layout(level)  # the recorded place/move/remove, in order, give the last layout
     for index, entry in enumerate(spec["timeline"]):
         layout.apply(validate(TimedCommand, entry, f"session.timeline[{index}]"))
-    return _with_items(level, list(layout.items.values()))
+    return layout.as_level(level)
 
 
 def decimate(trajectory: np.ndarray, limit: int = MAX_POINTS) -> list[list[float]]:

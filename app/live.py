@@ -196,7 +196,7 @@ class LiveSession:
                 return
             session = self.session
             items = list(session.layout.items.items())
-            level = Level.model_validate({**session.level.to_json(), "items": [item.model_dump(mode="json") for _, item in items]})
+            level = session.layout.as_level(session.level)
             ghost = PlaySession(level, profile, session.seed)
             self._ghost_ids = {live_id: index + 1 for index, (live_id, _) in enumerate(items)}
             if session.state == "running":

@@ -202,16 +202,6 @@ class Layout:
             except LayoutError as error:
                 raise LayoutError(f"items[{index}]: {error}") from None
 
-    def copy(self) -> Layout:
-        other = Layout.__new__(Layout)
-        other.arena, other.start, other.items, other.next_id = (
-            self.arena,
-            self.start,
-            dict(self.items),
-            self.next_id,
-        )
-        return other
-
     def counts(self) -> tuple[int, int]:
         targets = sum(1 for item in self.items.values() if item.kind == "target")
         return targets, len(self.items) - targets
@@ -302,9 +292,13 @@ class Layout:
         del self.items[item_id]
         return item
 
-    def scene(self, exclude: set[int] = frozenset()) -> Scene:
+    def as_level(self, level: Level) -> Level:
+        """``level`` with this layout's items, as they are now, in place of its own."""
+        return Level.model_validate({**level.to_json(), "items": [item.model_dump(mode="json") for item in self.items.values()]})
+
+    def scene(self) -> Scene:
         """The engine's description of this layout (for drawing)."""
-        items = [item for i, item in self.items.items() if i not in exclude]
+        items = list(self.items.values())
         return Scene(
             bounds=self.arena.bounds,
             start=Start(self.start.x, self.start.y, self.start.heading_deg),

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from typing import Annotated, Any, Literal, Union
 
 from pydantic import ConfigDict, Field, model_validator
@@ -131,7 +130,6 @@ def run_script(
     recorder: Recorder | None = None,
     pace: float | None = None,
     profile: Profile | None = None,
-    on_step: Callable[[PlaySession], None] | None = None,
 ) -> PlayResult:
     """Play the script to its end condition; ``profile`` overrides the script's (comparison)."""
     session = PlaySession(script.resolved_level, profile or script.resolved_profile, script.seed, recorder)
@@ -147,8 +145,6 @@ def run_script(
         if session.state != "running" and next_action == len(actions):
             break
         session.step()
-        if on_step is not None:
-            on_step(session)
         if pacer is not None:
             pacer.wait(session.t)
     session.close()

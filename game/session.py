@@ -140,6 +140,7 @@ class PlaySession:
         self.timeline: list[dict[str, Any]] = []
         self.attempts: list[Attempt] = []
         self.closed = False
+        self._final: PlayResult | None = None
         self.state: State = "ready"
         self._steps = 0
         # per step of the session: (t, x, y, heading rad), u, decision, attempt number
@@ -422,7 +423,7 @@ class PlaySession:
         x, y, heading = self.robot_pose
         self._rows.append((self.t, x, y, heading))
         self._u.append(self.sim.field.u.astype(np.float32))
-        decision = self.sim.decision_deg if self.state == "running" or self.attempt.started else None
+        decision = self.sim.decision_deg if self.attempt.started else None
         self._decision.append(math.nan if decision is None else decision)
         self._attempt_of_row.append(self.attempt.number)
         last = self._trail[-1]
@@ -488,11 +489,14 @@ class PlaySession:
             self._end_attempt("stopped")
         event = self._emit("ended", outcome=self.outcome(), stars=self.score().stars)
         self.closed = True
+        self._final = self.result()  # a closed session changes no more: built once
         if self.recorder is not None:
-            self.recorder.finish(self.result().summary())
+            self.recorder.finish(self._final.summary())
         return [event]
 
     def result(self) -> PlayResult:
+        if self._final is not None:
+            return self._final
         return PlayResult(
             level=self.level,
             profile=self.initial_profile,
