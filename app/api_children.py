@@ -63,7 +63,7 @@ def delete_child(code: str, user: User, request: Request) -> dict[str, Any]:
     live = [session.id for session in request.app.state.live.all() if session.child == code and not session.session.closed]
     if live:
         raise Refused(f"the child {code!r} has a live session ({', '.join(f'#{i}' for i in live)}); end it before deleting the child", status=409)
-    return {"deleted": code, **records.delete_child(store, user, code)}
+    return {"deleted": code, **records.delete_child(store, user, code, checked=True)}
 
 
 @router.get("/{code}/export")

@@ -25,26 +25,25 @@ if TYPE_CHECKING:  # imported where used: each command loads only what it needs
 MAX_RECORD_ID = 2**63 - 1  # the databases' 64-bit integer keys
 
 
-def _record_id(text: str) -> int:
-    """A session id as argparse sees it: a whole number 1..2^63-1 (larger ones overflow the
-    database's integer key)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if not 1 <= value <= MAX_RECORD_ID:
-        raise argparse.ArgumentTypeError(f"must lie in 1..{MAX_RECORD_ID}, got {value}")
-    return value
+def _whole_number(low: int, high: int, what: str) -> Callable[[str], int]:
+    """An argparse type: a whole number low..high (larger record ids overflow the database's
+    integer key)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must lie in {low}..{high}, got {value}")
+        return value
+
+    parse.__name__ = what  # argparse names the type in its messages
+    return parse
 
 
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if not 1 <= value <= 100_000:
-        raise argparse.ArgumentTypeError(f"must lie in 1..100000, got {value}")
-    return value
+_record_id = _whole_number(1, MAX_RECORD_ID, "record id")
+_count = _whole_number(1, 100_000, "count")
 
 
 def register(commands: argparse._SubParsersAction) -> None:

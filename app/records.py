@@ -79,28 +79,29 @@ def rename_child(store: Store, username: str, code: str, nickname: str) -> dict[
         return {**repository.child_json(child), "sessions": len(child.sessions)}
 
 
-def delete_child(store: Store, username: str, code: str) -> dict[str, int]:
+def check_child(store: Store, username: str, code: str) -> None:
+    """NotFound unless the child is this therapist's."""
     with store.transaction() as db:
         _own_child(db, username, code)
+
+
+def delete_child(store: Store, username: str, code: str, *, checked: bool = False) -> dict[str, int]:
+    """Delete one of the therapist's children (``checked``: the caller has already called
+    :func:`check_child`)."""
+    if not checked:
+        check_child(store, username, code)
     return store.delete_child(code)
 
 
 def export_child(store: Store, username: str, code: str) -> dict[str, Any]:
-    with store.transaction() as db:
-        _own_child(db, username, code)
+    check_child(store, username, code)
     return store.export_child(code)
 
 
 def progress(store: Store, username: str, code: str) -> dict[str, Any]:
-    with store.transaction() as db:
-        _own_child(db, username, code)
+    check_child(store, username, code)
     child, sessions = store.child_sessions(code)
     return child_progress(child, sessions)
-
-
-def check_child(store: Store, username: str, code: str) -> None:
-    with store.transaction() as db:
-        _own_child(db, username, code)
 
 
 # ---------------------------------------------------------------------------------- sessions
