@@ -15,7 +15,7 @@ import numpy as np
 
 from engine.experiments.findings import Finding
 from engine.experiments.heading_task import REACHED_WITHIN_DEG, heading_run
-from engine.experiments.trials import run_trials, trial_seeds
+from engine.experiments.trials import CONDITIONS, delayed, results_of, run_trials, trial_seeds
 from engine.simulation import SimConfig
 
 NAME = "heading-steps"
@@ -23,19 +23,10 @@ SEQUENCES = [[5.0, 15.0, 25.0], [15.0, 30.0, 50.0]]
 DELAY_S = 0.5
 HOLD_S = 4.0
 DEFAULT_TRIALS = 10
-CONDITIONS = ("none", "visual", "proprio")
-
-
-def condition_config(condition: str, delay_s: float = DELAY_S) -> SimConfig:
-    if condition == "visual":
-        return SimConfig(visual_delay_s=delay_s)
-    if condition == "proprio":
-        return SimConfig(proprio_delay_s=delay_s)
-    return SimConfig()
 
 
 def _trial(sequence_index: int, condition: str, seed: int) -> dict:
-    return heading_run(condition_config(condition), SEQUENCES[sequence_index], HOLD_S, seed)
+    return heading_run(delayed(SimConfig(), condition, DELAY_S), SEQUENCES[sequence_index], HOLD_S, seed)
 
 
 def run(trials: int = DEFAULT_TRIALS, seed: int = 0, progress: bool = False) -> dict:
@@ -46,7 +37,7 @@ def run(trials: int = DEFAULT_TRIALS, seed: int = 0, progress: bool = False) -> 
     for s, headings in enumerate(SEQUENCES):
         conditions = {}
         for c in CONDITIONS:
-            runs = [r for (js, jc, _), r in zip(jobs, results) if js == s and jc == c]
+            runs = results_of(jobs, results, s, c)
             conditions[c] = summarise(runs)
         sequences.append({"headings_deg": headings, "delay_s": DELAY_S, "hold_s": HOLD_S, "conditions": conditions})
     return {"trials": trials, "seed": seed, "sequences": sequences}

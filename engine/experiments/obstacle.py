@@ -15,7 +15,7 @@ import numpy as np
 
 from engine.experiments.arena_trial import INITIAL_PERIOD_S, arena_trial, summarise
 from engine.experiments.findings import Finding
-from engine.experiments.trials import run_trials, trial_seeds
+from engine.experiments.trials import CONDITIONS, delayed, results_of, run_trials, trial_seeds
 from engine.scene import Box, Scene, Start, Target
 from engine.simulation import SimConfig
 
@@ -23,7 +23,6 @@ NAME = "obstacle"
 DELAY_S = 1.0
 TIME_LIMIT_S = 40.0
 DEFAULT_TRIALS = 30
-CONDITIONS = ("none", "visual", "proprio")
 # the straight path from the start to the target would clip the block's corner by 2.4 cm
 SCENE = Scene(
     bounds=(-0.3, -0.3, 0.9, 0.9),
@@ -33,17 +32,8 @@ SCENE = Scene(
 )
 
 
-def condition_config(condition: str) -> SimConfig:
-    base = SimConfig(duration_s=TIME_LIMIT_S)
-    if condition == "visual":
-        return SimConfig(duration_s=TIME_LIMIT_S, visual_delay_s=DELAY_S)
-    if condition == "proprio":
-        return SimConfig(duration_s=TIME_LIMIT_S, proprio_delay_s=DELAY_S)
-    return base
-
-
 def _trial(condition: str, seed: int) -> dict:
-    return arena_trial(condition_config(condition), SCENE, seed)
+    return arena_trial(delayed(SimConfig(duration_s=TIME_LIMIT_S), condition, DELAY_S), SCENE, seed)
 
 
 def run(trials: int = DEFAULT_TRIALS, seed: int = 0, progress: bool = False) -> dict:
@@ -52,7 +42,7 @@ def run(trials: int = DEFAULT_TRIALS, seed: int = 0, progress: bool = False) -> 
     outcomes = run_trials(_trial, jobs, progress=progress, label=NAME)
     conditions = {}
     for c in CONDITIONS:
-        runs = [r for (jc, _), r in zip(jobs, outcomes) if jc == c]
+        runs = results_of(jobs, outcomes, c)
         conditions[c] = {**summarise(runs), "runs": runs}
     return {
         "trials": trials,

@@ -12,9 +12,29 @@ import os
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from dataclasses import replace
+
 import numpy as np
 
 from engine.progress import progress_bar
+from engine.simulation import SimConfig
+
+
+CONDITIONS = ("none", "visual", "proprio")  # no delay, the visual cue delayed, the proprioceptive one
+
+
+def delayed(base: SimConfig, condition: str, delay_s: float) -> SimConfig:
+    """``base`` with the named cue delayed by ``delay_s`` ("none": unchanged)."""
+    if condition == "visual":
+        return replace(base, visual_delay_s=delay_s)
+    if condition == "proprio":
+        return replace(base, proprio_delay_s=delay_s)
+    return base
+
+
+def results_of(jobs: Sequence[tuple], results: Sequence[Any], *key: Any) -> list[Any]:
+    """The results of the jobs whose leading arguments equal ``key``, in order."""
+    return [result for job, result in zip(jobs, results) if job[: len(key)] == key]
 
 
 def trial_seeds(seed: int, count: int) -> list[int]:

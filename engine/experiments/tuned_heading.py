@@ -20,7 +20,7 @@ from engine.cues import CueModel, CueParams
 from engine.experiments.findings import Finding
 from engine.experiments.heading_steps import summarise
 from engine.experiments.heading_task import REACHED_WITHIN_DEG, heading_run
-from engine.experiments.trials import run_trials, trial_seeds
+from engine.experiments.trials import CONDITIONS, delayed, results_of, run_trials, trial_seeds
 from engine.simulation import SimConfig
 
 NAME = "tuned-heading"
@@ -33,18 +33,12 @@ HEADINGS_DEG = [0.0, 15.0, 30.0, 50.0]
 DELAY_STEPS = 15
 HOLD_S = 4.0
 DEFAULT_TRIALS = 20
-CONDITIONS = ("none", "visual", "proprio")
 TUNED_CUES = replace(CueModel(), visual=CueParams(amplitude=4.0, width_deg=7.0), proprio=CueParams(amplitude=3.5, width_deg=12.0))
 
 
 def condition_config(condition: str) -> SimConfig:
     base = SimConfig(cues=TUNED_CUES)
-    delay = DELAY_STEPS * base.dt
-    if condition == "visual":
-        return replace(base, visual_delay_s=delay)
-    if condition == "proprio":
-        return replace(base, proprio_delay_s=delay)
-    return base
+    return delayed(base, condition, DELAY_STEPS * base.dt)
 
 
 def _trial(condition: str, seed: int) -> dict:
@@ -55,7 +49,7 @@ def run(trials: int = DEFAULT_TRIALS, seed: int = 0, progress: bool = False) -> 
     seeds = trial_seeds(seed, trials)
     jobs = [(c, trial_seed) for c in CONDITIONS for trial_seed in seeds]
     results = run_trials(_trial, jobs, progress=progress, label=NAME)
-    conditions = {c: summarise([r for (jc, _), r in zip(jobs, results) if jc == c]) for c in CONDITIONS}
+    conditions = {c: summarise(results_of(jobs, results, c)) for c in CONDITIONS}
     return {
         "headings_deg": HEADINGS_DEG,
         "delay_steps": DELAY_STEPS,

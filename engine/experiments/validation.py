@@ -19,7 +19,7 @@ import numpy as np
 
 from engine.experiments.arena_trial import arena_trial, point_on, summarise
 from engine.experiments.findings import Finding
-from engine.experiments.trials import run_trials, trial_seeds
+from engine.experiments.trials import results_of, run_trials, trial_seeds
 from engine.scene import Box, Scene, Start, Target
 from engine.simulation import SimConfig
 
@@ -61,7 +61,7 @@ def run(trials: int = DEFAULT_TRIALS, seed: int = 0, progress: bool = False) -> 
     outcomes = run_trials(_trial, jobs, progress=progress, label=NAME)
     results = []
     for direction in TARGETS_DEG:
-        runs = [r for (d, _), r in zip(jobs, outcomes) if d == direction]
+        runs = results_of(jobs, outcomes, direction)
         results.append({"target_deg": direction, **summarise(runs), "runs": runs})
     return {
         "targets_deg": TARGETS_DEG,
