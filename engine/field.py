@@ -65,6 +65,7 @@ class Field:
         self.batch_shape = tuple(batch_shape)
         self.shape = (*self.batch_shape, self.size)
         self.output = output
+        self._step_output = output.kind == "heaviside"
         self.noise = float(noise)
         if self.noise < 0:
             raise ValueError(f"noise: must be >= 0, got {noise}")
@@ -104,9 +105,14 @@ class Field:
 
     def interaction(self, out: np.ndarray | None = None) -> np.ndarray:
         """``sum_y w(x - y) f[u(y)]`` for the current state."""
-        f = self.output(self.u, out=self._f)
         if out is None:
             out = np.empty(self.shape)
+        if self._step_output and self.u.max() <= 0.0:
+            # No cell above the threshold: f is 0 everywhere, so is the sum (the common case in
+            # the closed loop, where the field rests between decisions; half the step's time).
+            out.fill(0.0)
+            return out
+        f = self.output(self.u, out=self._f)
         if self._weights_t is not None:
             return np.matmul(f, self._weights_t, out=out)
         if self._spectrum is not None:

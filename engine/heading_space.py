@@ -24,6 +24,9 @@ class Bump(NamedTuple):
     amplitude: float
 
 
+_UNIT_BUMPS_KEPT = 8  # unit bump profiles a space keeps (see HeadingSpace.bump)
+
+
 def wrap_deg(angle: float | np.ndarray) -> float | np.ndarray:
     """Angle in degrees wrapped to [-180, 180)."""
     return (angle + 180.0) % 360.0 - 180.0
@@ -105,13 +108,28 @@ class HeadingSpace:
         return np.abs(d, out=d)
 
     def bump(self, center: float, width: float, amplitude: float) -> np.ndarray:
-        """:meth:`gaussian` for one bump (plain floats), computed in place."""
-        g = self.offsets(center)
-        g *= g
-        g *= -0.5 / (width * width)
-        np.exp(g, out=g)
-        g *= amplitude
-        return g
+        """:meth:`gaussian` for one bump (plain floats); a new array.
+
+        The closed loop asks for several bumps a step, often about the same centre (the heading
+        cue and the exploration's bump or dip at it), and a robot standing still asks for the
+        same ones step after step: the unit profile of the last few (centre, width) pairs is
+        kept, so such a bump costs one multiplication. The values are the same either way."""
+        key = (center, width)
+        cache = self._unit_bumps
+        unit = cache.get(key)
+        if unit is None:
+            unit = self.offsets(center)
+            unit *= unit
+            unit *= -0.5 / (width * width)
+            np.exp(unit, out=unit)
+            if len(cache) >= _UNIT_BUMPS_KEPT:
+                cache.clear()
+            cache[key] = unit
+        return unit * amplitude
+
+    @cached_property
+    def _unit_bumps(self) -> dict[tuple[float, float], np.ndarray]:
+        return {}
 
     def index_of(self, angle_deg: float) -> int:
         """The cell nearest to a heading (clamped to a bounded field's range)."""

@@ -1,8 +1,8 @@
 """Sensor models of the e-puck: infrared proximity sensors, a line camera and wheel odometry.
 
 Pure models (numpy only): they read the world through its public query methods
-(``robot_pose``, ``params``, ``ray_distances``, ``line_of_sight``, ``targets``) and take the
-random Generator explicitly, so a run is reproducible from its seed.
+(``robot_pose``, ``params``, ``ray_distances`` or ``ray_distance_list``, ``line_of_sight``,
+``targets``) and take the random Generator explicitly, so a run is reproducible from its seed.
 
 IR response (Enki's calibrated e-puck model, numbers only)::
 
@@ -198,7 +198,7 @@ class IRSensors:
         r = world.params.body_radius
         max_range = r + self.range_m
         h = pose.heading
-        dl = world.ray_distances((pose.x, pose.y), [h + a for a in self._angles], max_range).tolist()
+        dl = world.ray_distance_list((pose.x, pose.y), [h + a for a in self._angles], max_range)
         raw = [0.0] * len(dl)
         if min(dl) < max_range:
             a, k, x0 = _IR_A, _IR_C - _IR_X0 * _IR_X0, _IR_X0

@@ -473,19 +473,36 @@ class World:
         t0 = self._steps * self._dt
         x0, y0, a0 = self._last_x, self._last_y, self._last_a
         tl, tr = self._travel_l, self._travel_r
+        fast = self._fast
+        if fast:
+            # Chipmunk's own setters and getters: the same calls pymunk's properties make, without
+            # their Python wrappers (a third of this method's time).
+            cb, cc = body._body, control._body
+            set_position, set_angle = _lib.cpBodySetPosition, _lib.cpBodySetAngle
+            set_velocity, set_spin = _lib.cpBodySetVelocity, _lib.cpBodySetAngularVelocity
+            get_position, get_angle = _lib.cpBodyGetPosition, _lib.cpBodyGetAngle
         for k in range(self._substeps):
             # Wheel command -> control body velocity, in the robot's *current* frame.  The
             # control body is re-centred and re-aligned on the robot so the groove stays
             # along the robot's axis (its own integrated pose means nothing).
             c, s = math.cos(a0), math.sin(a0)
-            control.position = (x0, y0)
-            control.angle = a0
-            control.velocity = (v * c, v * s)
-            control.angular_velocity = w
             self._t_now = t0 + (k + 1) * h
-            space.step(h)
-            x1, y1 = body.position
-            a1 = body.angle
+            if fast:
+                set_position(cc, (x0, y0))
+                set_angle(cc, a0)
+                set_velocity(cc, (v * c, v * s))
+                set_spin(cc, w)
+                space.step(h)
+                xy = get_position(cb)
+                x1, y1, a1 = xy.x, xy.y, get_angle(cb)
+            else:
+                control.position = (x0, y0)
+                control.angle = a0
+                control.velocity = (v * c, v * s)
+                control.angular_velocity = w
+                space.step(h)
+                x1, y1 = body.position
+                a1 = body.angle
             # Wheel travel from the body's ACTUAL motion (so odometry sees collisions): the
             # forward displacement along the mid-step heading, +-the turn times half the base.
             da = a1 - a0
@@ -559,12 +576,21 @@ class World:
         surface; exactly max_range where a ray hits nothing within max_range.  The robot and
         targets are transparent.  A ray that starts inside an obstacle does not see that
         obstacle (Chipmunk reports only entry points)."""
+        return np.array(self.ray_distance_list(origin_xy, angles_rad, max_range))
+
+    def ray_distance_list(
+        self,
+        origin_xy: Sequence[float],
+        angles_rad: Iterable[float] | np.ndarray,
+        max_range: float,
+    ) -> list[float]:
+        """:meth:`ray_distances` as a list (the IR ring's per-step call: no array round trip)."""
         ox, oy = float(origin_xy[0]), float(origin_xy[1])
         angles = angles_rad.tolist() if isinstance(angles_rad, np.ndarray) else list(angles_rad)
         max_range = float(max_range)
         if self._fast:
-            return np.array(self._rays_fast(ox, oy, angles, max_range))
-        return np.array(self._rays_public(ox, oy, angles, max_range))
+            return self._rays_fast(ox, oy, angles, max_range)
+        return self._rays_public(ox, oy, angles, max_range)
 
     def _rays_fast(self, ox: float, oy: float, angles: list, max_range: float) -> list[float]:
         cp, filt, origin = self._cp_space, self._cp_filter, (ox, oy)
