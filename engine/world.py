@@ -473,7 +473,7 @@ class World:
         t0 = self._steps * self._dt
         x0, y0, a0 = self._last_x, self._last_y, self._last_a
         tl, tr = self._travel_l, self._travel_r
-        fast = self._fast
+        fast = self._fast and not space.threaded
         if fast:
             # Chipmunk's own setters and getters: the same calls pymunk's properties make, without
             # their Python wrappers (a third of this method's time).
@@ -481,6 +481,7 @@ class World:
             set_position, set_angle = _lib.cpBodySetPosition, _lib.cpBodySetAngle
             set_velocity, set_spin = _lib.cpBodySetVelocity, _lib.cpBodySetAngularVelocity
             get_position, get_angle = _lib.cpBodyGetPosition, _lib.cpBodyGetAngle
+            cp_step, cp_space = _lib.cpSpaceStep, self._cp_space
         for k in range(self._substeps):
             # Wheel command -> control body velocity, in the robot's *current* frame.  The
             # control body is re-centred and re-aligned on the robot so the groove stays
@@ -492,7 +493,16 @@ class World:
                 set_angle(cc, a0)
                 set_velocity(cc, (v * c, v * s))
                 set_spin(cc, w)
-                space.step(h)
+                if space._bodies_to_check or space._add_later or space._remove_later or space._post_step_callbacks:
+                    space.step(h)  # pymunk has work queued around the step
+                else:
+                    # Space.step less its bookkeeping, nothing of which is pending; the collision
+                    # handlers (_on_begin, _on_separate) only count, they never change the space.
+                    space._locked = True
+                    cp_step(cp_space, h)
+                    space._locked = False
+                    if space._removed_shapes:
+                        space._removed_shapes.clear()
                 xy = get_position(cb)
                 x1, y1, a1 = xy.x, xy.y, get_angle(cb)
             else:
@@ -556,7 +566,7 @@ class World:
         tolerance of the robot's centre, else None."""
         if not self._targets:
             return None
-        x, y = self._body.position
+        x, y = self._last_x, self._last_y  # the body's position, as robot_pose reads it
         r = self._params.body_radius + tolerance
         best, best_gap = None, math.inf
         for t in self._targets:
