@@ -144,6 +144,9 @@ class IRSensors:
         self._noise_block: list[list[float]] = []
         self._failure_block: list[list[float]] = []
         self._block_i = 0
+        self._blocks_drawn = 0
+        self._quiet_key: tuple | None = None
+        self._quiet_max: list[float] = []
 
     @property
     def angles_deg(self) -> tuple[float, ...]:
@@ -158,8 +161,13 @@ class IRSensors:
             self._noise_block = rng.standard_normal((256, self.count)).tolist()
             self._failure_block = rng.random((256, self.count)).tolist()
             self._block_i = 0
-        i = self._block_i
+            self._blocks_drawn += 1
         self._block_i += 1
+        return self._drawn()
+
+    def _drawn(self) -> tuple[list[float], list[float]]:
+        """The draws :meth:`_draws` took last."""
+        i = self._block_i - 1
         return self._noise_block[i], self._failure_block[i]
 
     @property
@@ -186,19 +194,51 @@ class IRSensors:
         at or above the detection threshold, inf ("nothing there") for the others. A controller
         on the real e-puck thresholds its readings the same way, because near the sensor's range
         the noise (sd 10) is as large as the signal (F(12 cm) = 17)."""
-        raw = self._raw(world, rng)
-        if max(raw) < threshold:  # the common case: nothing detected
+        dl, r, max_range = self._rays(world)
+        drawn = False
+        if min(dl) >= max_range:
+            drawn = True  # (this read's draws are taken)
+            if self._noise_only_max(rng) < threshold:
+                return (math.inf,) * len(dl)  # the common case: nothing in range, no noise above it
+        raw = self._raw(world, rng, (dl, r, max_range), drawn)
+        if max(raw) < threshold:
             return (math.inf,) * len(raw)
         return tuple(_detected_distance(value, threshold) for value in raw)
 
-    def _raw(self, world: "World", rng: np.random.Generator) -> list[float]:
-        # Plain-Python loop: for 8 values it beats a chain of small numpy ops (this runs every
-        # step).  Misses come back as exactly max_range and read 0.
+    def _rays(self, world: "World") -> tuple[list[float], float, float]:
+        """Each ray's distance from the robot's centre (exactly the max range, returned with
+        the body radius, where it hits nothing)."""
         pose = world.robot_pose
         r = world.params.body_radius
         max_range = r + self.range_m
         h = pose.heading
-        dl = world.ray_distance_list((pose.x, pose.y), [h + a for a in self._angles], max_range)
+        return world.ray_distance_list((pose.x, pose.y), [h + a for a in self._angles], max_range), r, max_range
+
+    def _noise_only_max(self, rng: np.random.Generator) -> float:
+        """Take this read's draws, as :meth:`_raw` would, and return the highest reading they
+        give with nothing in range (0 without noise). Computed for a whole block at once: the
+        same numbers as the loop in ``_raw``, without running it on the steps nothing is near."""
+        if not (self.noise_sd > 0.0 or self.failure_prob > 0.0):
+            return 0.0
+        self._draws(rng)
+        key = (self.noise_sd, self.failure_prob, self._blocks_drawn)
+        if self._quiet_key != key:
+            values = 0.0 + self.noise_sd * np.array(self._noise_block)
+            values[(values < 0.0) | (np.array(self._failure_block) < self.failure_prob)] = 0.0
+            self._quiet_max = values.max(axis=1).tolist()
+            self._quiet_key = key
+        return self._quiet_max[self._block_i - 1]
+
+    def _raw(
+        self,
+        world: "World",
+        rng: np.random.Generator,
+        rays: tuple[list[float], float, float] | None = None,
+        drawn: bool = False,
+    ) -> list[float]:
+        # Plain-Python loop: for 8 values it beats a chain of small numpy ops (this runs every
+        # step).  Misses come back as exactly max_range and read 0.
+        dl, r, max_range = self._rays(world) if rays is None else rays
         raw = [0.0] * len(dl)
         if min(dl) < max_range:
             a, k, x0 = _IR_A, _IR_C - _IR_X0 * _IR_X0, _IR_X0
@@ -209,7 +249,7 @@ class IRSensors:
                     x = (x if x > 0.0 else 0.0) - x0
                     raw[i] = a / (x * x + k)
         if self.noise_sd > 0.0 or self.failure_prob > 0.0:
-            noise, failure = self._draws(rng)
+            noise, failure = self._drawn() if drawn else self._draws(rng)
             sd, fail = self.noise_sd, self.failure_prob
             for i, (n, f) in enumerate(zip(noise, failure)):
                 value = raw[i] + sd * n

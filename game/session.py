@@ -482,6 +482,7 @@ class PlaySession:
             trail_from = 0
         events = self.events[events_from:] if events_from is not None else self.events[-RECENT_EVENTS:]
         decision = view.decision_deg
+        u, visual, proprio = np.round(np.stack((view.u, view.visual, view.proprio)), 3).tolist()  # one pass, not three
         return {
             "t": round(self.t, 4),
             "state": self.state,
@@ -493,9 +494,9 @@ class PlaySession:
             "trail": self._trail[trail_from:],
             "trail_total": len(self._trail),
             "field": {
-                "u": np.round(view.u, 3).tolist(),
-                "visual": np.round(view.visual, 3).tolist(),
-                "proprio": np.round(view.proprio, 3).tolist(),
+                "u": u,
+                "visual": visual,
+                "proprio": proprio,
                 "decision_deg": None if decision is None else round(float(decision), 2),
             },
             **({"arm": self.sim.arm_view()} if isinstance(self.sim, ArmSimulation) else {}),

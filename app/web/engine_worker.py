@@ -236,7 +236,8 @@ class Game:
         if role == "owner":
             return body
         store_ok = bool(body["store"]["ok"])
-        body = {key: value for key, value in body.items() if key not in ("profile", "store")}
+        body = dict(body)
+        del body["profile"], body["store"]
         body["events"] = [event for event in body["events"] if event["type"] not in CHILD_HIDDEN_EVENTS]
         if body.get("ghost") is not None:
             body["ghost"] = {key: value for key, value in body["ghost"].items() if key != "profile"}

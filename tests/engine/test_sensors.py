@@ -12,6 +12,7 @@ from engine.sensors import (
     IR_ANGLES_DEG,
     IR_RANGE_M,
     Camera,
+    _detected_distance,
     IRSensors,
     Odometry,
     ir_distance,
@@ -145,6 +146,31 @@ def test_ir_failure_probability() -> None:
     front = np.array([ir.read(w, rng)[0] for _ in range(2000)])
     assert np.mean(front == 0.0) == pytest.approx(0.5, abs=0.05)
     assert np.all(front[front > 0] == pytest.approx(expected_readings(0.01)[0]))
+
+
+def test_detect_is_the_thresholded_reading_also_on_its_shortcut() -> None:
+    """detect() skips the noise loop when nothing is in range and no draw of the block reaches
+    the threshold: it must give what thresholding read()'s values gives, read for read, with
+    noise that sometimes does reach it and with the noise changed in the middle of a block."""
+    w = World((-1, -1, 1, 1))
+    w.add_box(0.0, 0.5, 0.2, 0.2)
+    detector, reader = IRSensors(noise_sd=20.0), IRSensors(noise_sd=20.0)
+    rng_d, rng_r, places = np.random.default_rng(5), np.random.default_rng(5), np.random.default_rng(6)
+    threshold, shortcuts, detections = 50.0, 0, 0
+    for k in range(1200):
+        if k == 400:
+            detector.noise_sd = reader.noise_sd = 5.0
+        if k == 800:
+            detector.failure_prob = reader.failure_prob = 0.3
+        near = k % 3 == 0  # a third of the reads beside the box, the rest in the open
+        w.place_robot(float(places.uniform(-0.1, 0.1)), 0.5 - 0.1 - R - 0.02 if near else -0.5, float(places.uniform(0, 6.3)))
+        got = detector.detect(w, rng_d, threshold)
+        raw = reader.read(w, rng_r)
+        want = (math.inf,) * 8 if raw.max() < threshold else tuple(_detected_distance(float(v), threshold) for v in raw)
+        assert got == want, k
+        shortcuts += not near and raw.max() < threshold
+        detections += not near and raw.max() >= threshold
+    assert shortcuts > 300 and detections > 5  # both ways through detect() were taken
 
 
 def test_ir_distances_helper() -> None:
