@@ -212,7 +212,8 @@ class IRSensors:
         r = world.params.body_radius
         max_range = r + self.range_m
         h = pose.heading
-        return world.ray_distance_list((pose.x, pose.y), [h + a for a in self._angles], max_range), r, max_range
+        distances = world.ray_distance_list((pose.x, pose.y), [h + a for a in self._angles], max_range)
+        return distances, r, max_range
 
     def _noise_only_max(self, rng: np.random.Generator) -> float:
         """Take this read's draws, as :meth:`_raw` would, and return the highest reading they

@@ -493,7 +493,8 @@ class World:
                 set_angle(cc, a0)
                 set_velocity(cc, (v * c, v * s))
                 set_spin(cc, w)
-                if space._bodies_to_check or space._add_later or space._remove_later or space._post_step_callbacks:
+                queued = space._bodies_to_check or space._add_later or space._remove_later
+                if queued or space._post_step_callbacks:
                     space.step(h)  # pymunk has work queued around the step
                 else:
                     # Space.step less its bookkeeping, nothing of which is pending; the collision

@@ -482,7 +482,8 @@ class PlaySession:
             trail_from = 0
         events = self.events[events_from:] if events_from is not None else self.events[-RECENT_EVENTS:]
         decision = view.decision_deg
-        u, visual, proprio = np.round(np.stack((view.u, view.visual, view.proprio)), 3).tolist()  # one pass, not three
+        # rounded in one pass, not three
+        u, visual, proprio = np.round(np.stack((view.u, view.visual, view.proprio)), 3).tolist()
         return {
             "t": round(self.t, 4),
             "state": self.state,

@@ -163,10 +163,13 @@ def test_detect_is_the_thresholded_reading_also_on_its_shortcut() -> None:
         if k == 800:
             detector.failure_prob = reader.failure_prob = 0.3
         near = k % 3 == 0  # a third of the reads beside the box, the rest in the open
-        w.place_robot(float(places.uniform(-0.1, 0.1)), 0.5 - 0.1 - R - 0.02 if near else -0.5, float(places.uniform(0, 6.3)))
+        y = 0.5 - 0.1 - R - 0.02 if near else -0.5
+        w.place_robot(float(places.uniform(-0.1, 0.1)), y, float(places.uniform(0, 6.3)))
         got = detector.detect(w, rng_d, threshold)
         raw = reader.read(w, rng_r)
-        want = (math.inf,) * 8 if raw.max() < threshold else tuple(_detected_distance(float(v), threshold) for v in raw)
+        want = (math.inf,) * 8
+        if raw.max() >= threshold:
+            want = tuple(_detected_distance(float(v), threshold) for v in raw)
         assert got == want, k
         shortcuts += not near and raw.max() < threshold
         detections += not near and raw.max() >= threshold
