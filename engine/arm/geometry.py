@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -49,6 +50,18 @@ class ArmGeometry:
     def hand(self, q1: float, q2: float) -> tuple[float, float]:
         ex, ey = self.elbow(q1)
         return (ex + self.forearm_m * math.cos(q1 + q2), ey + self.forearm_m * math.sin(q1 + q2))
+
+    def posture_json(self, q1: float, q2: float) -> dict[str, Any]:
+        """A posture as the frames and the compare view send it (the one builder of it): the
+        joints in degrees, the elbow and the palm on the table."""
+        ex, ey = self.elbow(q1)
+        hx, hy = self.hand(q1, q2)
+        return {
+            "shoulder_deg": round(math.degrees(q1), 2),
+            "elbow_deg": round(math.degrees(q2), 2),
+            "elbow": [round(ex, 4), round(ey, 4)],
+            "hand": [round(hx, 4), round(hy, 4)],
+        }
 
     def jacobian(self, q1: float, q2: float) -> np.ndarray:
         """d(hand x, y) / d(q1, q2)."""

@@ -132,18 +132,12 @@ class ArmSimulation:
     def arm_view(self) -> dict[str, Any]:
         """The arm and its fields for one frame: joints, elbow, palm, goal, the reach field per
         joint and the palm's steering field (its axis is in ``describe_arm``)."""
-        q1, q2 = self.body.joints()
-        ex, ey = self.body.elbow()
-        hx, hy = self.body.hand()
         u = self.agent.field.u
         goal = self.agent.goal
         steering = self.agent.steering
         direction = steering.decision_deg
         return {
-            "shoulder_deg": round(math.degrees(q1), 2),
-            "elbow_deg": round(math.degrees(q2), 2),
-            "elbow": [round(ex, 4), round(ey, 4)],
-            "hand": [round(hx, 4), round(hy, 4)],
+            **self.body.geometry.posture_json(*self.body.joints()),
             "goal": None if goal is None else [round(goal[0], 4), round(goal[1], 4)],
             "field_by_azimuth": np.round(u.max(axis=1), 2).tolist(),
             "field_by_distance": np.round(u.max(axis=0), 2).tolist(),

@@ -9,7 +9,6 @@ from the command line is someone's play; here nobody played).
 
 from __future__ import annotations
 
-import math
 from typing import Annotated, Any
 
 import numpy as np
@@ -75,16 +74,9 @@ def arm_json(joints: np.ndarray, arm: dict[str, Any], limit: int = MAX_POINTS) -
     path ends ({shoulder_deg, elbow_deg, elbow, hand}, as a live frame's ``arm`` has them)."""
     geometry = ArmGeometry(upper_m=arm["upper_m"], forearm_m=arm["forearm_m"])
     q1, q2 = (float(q) for q in joints[-1])
-    ex, ey = geometry.elbow(q1)
-    hx, hy = geometry.hand(q1, q2)
     return {
         "joints_deg": np.round(np.degrees(joints[kept_rows(len(joints), limit)]), 2).tolist(),
-        "end": {
-            "shoulder_deg": round(math.degrees(q1), 2),
-            "elbow_deg": round(math.degrees(q2), 2),
-            "elbow": [round(ex, 4), round(ey, 4)],
-            "hand": [round(hx, 4), round(hy, 4)],
-        },
+        "end": geometry.posture_json(q1, q2),
     }
 
 
