@@ -28,8 +28,15 @@ $(CHROMIUM):
 	$(SUDO) apt-get update -qq
 	DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq chromium
 
+# Two legs: everything but the timing-sensitive tests on $(TEST_WORKERS) processes (pytest-xdist;
+# a file's tests stay on one process, so its module fixtures are built once), then the tests
+# marked `serial` (frame gaps, frame rates, memory and latency bounds) alone. Both legs always
+# run; the target fails if either does.
+TEST_WORKERS ?= 2
 test: $(STAMP) $(CHROMIUM)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile -m 'not serial'; parallel=$$?; \
+	$(BIN)/python -m pytest -q -m serial; serial=$$?; \
+	[ $$parallel = 0 ] && [ $$serial = 0 ]
 
 # the README's screenshots (docs/screenshot-*.png), taken by the browser tests
 screenshots: $(STAMP) $(CHROMIUM)

@@ -1,7 +1,8 @@
-"""Helpers for the web tests: a real uvicorn server on a free port, in a thread, and accounts."""
+"""Helpers for the web tests: a real uvicorn server on a port of its own, in a thread, and accounts."""
 
 from __future__ import annotations
 
+import socket
 import threading
 import time
 from contextlib import contextmanager
@@ -11,7 +12,6 @@ import httpx
 import uvicorn
 
 from app.web.auth import create_therapist
-from app.web.bench import free_port
 from app.web.main import uvicorn_options, Settings, create_app
 from game.store import Store
 
@@ -48,11 +48,17 @@ def ask(client, session_id: int, what: str = "snapshot"):
 
 class LiveServer:
     def __init__(self, settings: Settings) -> None:
-        self.port = free_port()
+        # the listening socket is bound here, on a port the kernel picks, and handed to uvicorn:
+        # no gap between choosing a free port and binding it in which a test running beside this
+        # one (make test runs two at a time) could take it
+        self.socket = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self.socket.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self.socket.bind(("127.0.0.1", 0))
+        self.port = self.socket.getsockname()[1]
         self.app = create_app(settings)
         config = uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="warning", **uvicorn_options())
         self.server = uvicorn.Server(config)
-        self.thread = threading.Thread(target=self.server.run, daemon=True)
+        self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self.socket]}, daemon=True)
 
     @property
     def url(self) -> str:
@@ -82,6 +88,7 @@ class LiveServer:
     def stop(self) -> None:
         self.server.should_exit = True
         self.thread.join(timeout=20)
+        self.socket.close()
 
     def login(self, name: str, password: str = PASSWORD) -> httpx.Client:
         client = httpx.Client(base_url=self.url, timeout=20)

@@ -24,6 +24,10 @@ from websockets.sync.client import connect
 
 from support import add_therapist, live_server, wait_until
 
+# timing-sensitive (frame gaps and /api/health under 100 ms while the lock is held):
+# `make test` runs the serial tests alone, after the parallel run (the Makefile)
+pytestmark = pytest.mark.serial
+
 LOCK_SCRIPT = """
 import sqlite3, sys, time
 connection = sqlite3.connect(sys.argv[1], isolation_level=None, timeout=30)

@@ -25,6 +25,10 @@ from app.web.bench import free_port
 from app.web.live import Limits
 from support import PASSWORD, add_therapist, live_server
 
+# timing-sensitive (a 413 within 2 s, slowloris closed in 1.5 s, the login burst's memory, the fd limit):
+# `make test` runs the serial tests alone, after the parallel run (the Makefile)
+pytestmark = pytest.mark.serial
+
 ROOT = Path(__file__).resolve().parents[2]
 
 

@@ -20,6 +20,10 @@ from game.levels import builtin_level
 from game.profiles import builtin_profile
 from support import add_therapist, live_server
 
+# timing-sensitive (at least 25 frames a second, a lag under 0.5 s):
+# `make test` runs the serial tests alone, after the parallel run (the Makefile)
+pytestmark = pytest.mark.serial
+
 
 @pytest.fixture
 def server(tmp_path):
