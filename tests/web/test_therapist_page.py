@@ -250,7 +250,13 @@ def test_an_ended_session_greys_its_controls_and_shows_each_event_once_also_afte
         assert float(page.eval_on_selector("#live-controls", "e => getComputedStyle(e).opacity")) < 1  # greyed
         page.wait_for_timeout(2500)  # long enough for any reconnect
         final = settled_events(page)
-        assert len(final) == len(set(final)) and len(final) >= len(before) + 2  # started, ended
+        # every event once, the earlier ones kept, and the second go's "started". Not "+ 2": the
+        # list does not show "ended" (it is in the record; the page stops at "closed"), and the
+        # attempt's one "response" (~0.13 s of driving) falls before or after the first stop
+        # depending on how fast the stop gets through (4 against 3 + 2 on a loaded machine)
+        texts = page.evaluate("[...document.querySelectorAll('#live-events li')].map(li => li.textContent)")
+        assert len(final) == len(set(final)) and set(before) < set(final), (before, final)
+        assert sum(" s started" in text for text in texts) == 2, texts
         assert "not connected" not in page.inner_text("#live")
         assert page.evaluate("window.bindbot.link.stopped")
 
