@@ -217,8 +217,22 @@ def _fill(where: Path) -> Path:
     return filler
 
 
+@contextmanager
+def watching_health(server) -> Iterator[HealthProbe]:
+    probe = HealthProbe(server.url)
+    probe.start()
+    try:
+        yield probe
+    finally:
+        probe.stopping.set()
+        probe.join(5)
+
+
 def _run_store_fault(server, path: Path, fault_on, fault_off, kind: str, rest_must_fail: bool = True) -> None:
-    with playing(server) as (session, ws, client):
+    # /api/health is watched throughout: under SQLite's page limit the condition lasts only until
+    # the writer's next probe (an update of the heartbeat row needs no new page; ~0.25 s after the
+    # failed write), too short to be caught by polling after the fact on a loaded machine
+    with playing(server) as (session, ws, client), watching_health(server) as probe:
         time.sleep(0.3)
         fault_on()
         acked, refused = [], []
@@ -233,7 +247,7 @@ def _run_store_fault(server, path: Path, fault_on, fault_off, kind: str, rest_mu
             time.sleep(0.1)
         rest = client.post("/api/children", json={"code": "C-9", "nickname": "Lu"})
         rest_command = client.post(f"/api/sessions/{session['id']}/commands", json=REST_PLACE)
-        wait_until(lambda: health(server)["store"]["kind"] == kind, what=f"the store to be {kind}")
+        wait_until(lambda: kind in probe.kinds(), what=f"/api/health to say the store is {kind}")
         snapshot_during = server.ask(session["id"])
         fault_off()
         wait_until(lambda: health(server)["status"] == "ok", what="the store to recover")
