@@ -50,8 +50,10 @@ class LiveServer:
     def __init__(self, settings: Settings) -> None:
         # the listening socket is bound here, on a port the kernel picks, and handed to uvicorn:
         # no gap between choosing a free port and binding it in which a test running beside this
-        # one (make test runs two at a time) could take it
-        self.socket = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        # one (make test runs two at a time) could take it. IPPROTO_TCP, as getaddrinfo gives:
+        # asyncio sets TCP_NODELAY only on connections whose socket says so (proto 0 left
+        # Nagle on: ~40 ms stalls on small WebSocket messages)
+        self.socket = socket.socket(socket.AF_INET, socket.SOCK_STREAM, socket.IPPROTO_TCP)
         self.socket.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self.socket.bind(("127.0.0.1", 0))
         self.port = self.socket.getsockname()[1]
