@@ -316,6 +316,19 @@ def count_colour(pixels, rgb, tolerance=24) -> int:
     return sum(1 for p in pixels if all(abs(p[i] - rgb[i]) <= tolerance for i in range(3)))
 
 
+def drawn_there(page, x: float, y: float, radius_px: float, rgb, at_least: int, within_s: float = 3.0) -> int:
+    """How many pixels of ``rgb`` round (x, y), read until there are ``at_least`` or
+    ``within_s`` has passed: a layout change (the end card opening) resizes the canvas, which
+    clears it until the next animation frame redraws it, and on a loaded machine one read can
+    fall in that gap."""
+    deadline = time.monotonic() + within_s
+    while True:
+        count = count_colour(canvas_pixels(page, x, y, radius_px), rgb)
+        if count >= at_least or time.monotonic() > deadline:
+            return count
+        page.wait_for_timeout(100)
+
+
 BUMP_RGB = (0xC9, 0x2A, 0x2A)
 GLOW_EDGE_RGB = (0xE6, 0x77, 0x00)
 
@@ -343,11 +356,11 @@ def test_a_bump_is_marked_where_it_happened(server, session):
         trail = page.evaluate("window.bindbot.view.trail")
         mark = marks[0]
         assert min(math.hypot(mark["x"] - x, mark["y"] - y) for x, y in trail) < 0.03  # on the path
-        assert count_colour(canvas_pixels(page, mark["x"], mark["y"], 8), BUMP_RGB) >= 12  # the × is drawn there
+        assert drawn_there(page, mark["x"], mark["y"], 8, BUMP_RGB, 12) >= 12  # the × is drawn there
         assert page.evaluate("window.bindbot.view.shakes.map(s => s.kind)") == ["wobble"] * len(marks)
         page.wait_for_selector("#done[open]", timeout=40_000)
         assert page.evaluate("window.bindbot.bumpMarks.length") >= 1  # still there at the end
-        assert count_colour(canvas_pixels(page, mark["x"], mark["y"], 8), BUMP_RGB) >= 12
+        assert drawn_there(page, mark["x"], mark["y"], 8, BUMP_RGB, 12) >= 12
         assert page.evaluate("window.bindbot.celebrations.map(c => c.kind)") == ["burst"]
         assert page.errors == []
 
@@ -365,7 +378,7 @@ def test_reduced_motion_still_marks_the_bump_and_the_star_without_moving(server,
         page.wait_for_function("window.bindbot.bumpMarks.length > 0", timeout=40_000)
         page.wait_for_timeout(100)
         mark = page.evaluate("window.bindbot.bumpMarks[0]")
-        assert count_colour(canvas_pixels(page, mark["x"], mark["y"], 8), BUMP_RGB) >= 12
+        assert drawn_there(page, mark["x"], mark["y"], 8, BUMP_RGB, 12) >= 12
         kinds = page.evaluate("window.bindbot.view.shakes.map(s => s.kind)")
         assert kinds and set(kinds) == {"pulse"}
         page.wait_for_selector("#done[open]", timeout=40_000)
@@ -374,13 +387,13 @@ def test_reduced_motion_still_marks_the_bump_and_the_star_without_moving(server,
         assert [c["kind"] for c in celebrations] == ["highlight"]
         star = celebrations[0]
         assert page.evaluate("window.bindbot.view.activeEffects()").count("highlight") == 1
-        assert count_colour(canvas_pixels(page, star["x"], star["y"], 30), GLOW_EDGE_RGB) >= 20  # the highlight is drawn
+        assert drawn_there(page, star["x"], star["y"], 30, GLOW_EDGE_RGB, 20) >= 20  # the highlight is drawn
         page.wait_for_timeout(300)
         first = canvas_pixels(page, star["x"], star["y"], 30)
         page.wait_for_timeout(400)
         assert canvas_pixels(page, star["x"], star["y"], 30) == first  # and it stands still
         assert page.evaluate("getComputedStyle(document.getElementById('done')).animationName") == "none"
-        assert count_colour(canvas_pixels(page, mark["x"], mark["y"], 8), BUMP_RGB) >= 12
+        assert drawn_there(page, mark["x"], mark["y"], 8, BUMP_RGB, 12) >= 12
         assert page.errors == []
 
 
