@@ -127,9 +127,10 @@ def test_commands_per_second_are_limited_and_a_flooder_is_disconnected(server, s
     from websockets.exceptions import ConnectionClosed
 
     with connect(f"{server.ws_url}/ws/play/{session['code']}") as ws:
+        sent_at = time.monotonic()
         for _ in range(30):
             ws.send(json.dumps({"stop": True}))
-        replies = []
+        replies, last_reply_at = [], sent_at
         deadline = time.monotonic() + 3
         while time.monotonic() < deadline:
             try:
@@ -138,9 +139,13 @@ def test_commands_per_second_are_limited_and_a_flooder_is_disconnected(server, s
                 break
             if message["type"] in ("ack", "error"):
                 replies.append(message)
+                last_reply_at = time.monotonic()
         acks = [r for r in replies if r["type"] == "ack"]
         limited = [r for r in replies if r["type"] == "error" and "too many commands" in r["error"]]
-        assert len(acks) == 20 and len(limited) == 1  # the burst, then one error for the run
+        # the burst of 20, plus what refilled (20 a second) while the server read the 30, which a
+        # loaded machine can stretch past 50 ms; then one error for the run of refusals
+        refilled = int(20 * (last_reply_at - sent_at)) + 1
+        assert 20 <= len(acks) <= min(20 + refilled, 29) and len(limited) == 1, (len(acks), refilled)
         frames(ws, 3)  # still streaming
         # past 40 refusals within 10 s the socket is closed with 4429
         with pytest.raises(ConnectionClosed) as closed:
