@@ -65,7 +65,7 @@ class Field:
         self.batch_shape = tuple(batch_shape)
         self.shape = (*self.batch_shape, self.size)
         self.output = output
-        self._step_output = output.kind == "heaviside"
+        self._heaviside = output.kind == "heaviside"  # f is 0 where no cell is above 0
         self.noise = float(noise)
         if self.noise < 0:
             raise ValueError(f"noise: must be >= 0, got {noise}")
@@ -107,9 +107,9 @@ class Field:
         """``sum_y w(x - y) f[u(y)]`` for the current state."""
         if out is None:
             out = np.empty(self.shape)
-        if self._step_output and self.u.max() <= 0.0:
+        if self._heaviside and self.u.max() <= 0.0:
             # No cell above the threshold: f is 0 everywhere, so is the sum (the common case in
-            # the closed loop, where the field rests between decisions; half the step's time).
+            # the closed loop, where the field rests between decisions).
             out.fill(0.0)
             return out
         f = self.output(self.u, out=self._f)
