@@ -320,6 +320,31 @@ def test_fast_and_public_ray_paths_agree() -> None:
         np.testing.assert_allclose(fast, public, rtol=0, atol=1e-12)
 
 
+def test_fast_and_public_step_paths_agree() -> None:
+    """World.step drives Chipmunk directly unless pymunk has work queued; with the fast path
+    switched off (pymunk's properties and Space.step) the run must be the same to the bit:
+    driving into a block (contacts, a bump) and with an item removed in the middle."""
+    poses, bumps = [], []
+    for fast in (True, False):
+        w = World((-0.5, -0.5, 0.5, 0.5))
+        block = w.add_box(0.2, 0.0, 0.05, 0.3)
+        w.add_circle(-0.2, 0.2, 0.05)
+        assert w._fast
+        w._fast = fast
+        path = []
+        for k in range(300):
+            w.set_wheel_speeds(0.1, 0.1 if k < 150 else 0.05)
+            if k == 200:
+                w.remove_item(block)
+            w.step()
+            pose = w.robot_pose
+            path.append((pose.x, pose.y, pose.heading))
+        poses.append(path)
+        bumps.append(w.bumps)
+    assert bumps[0] == bumps[1] >= 1
+    assert poses[0] == poses[1]
+
+
 def test_line_of_sight() -> None:
     w = World((-1, -1, 1, 1))
     w.add_target(0.5, 0.0)
