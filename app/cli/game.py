@@ -14,7 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from app.cli.input import UsageError, check_out_dir, print_json, print_table, read_json
+from app.cli.input import UsageError, add_database_option, check_out_dir, print_json, print_table, read_json
 
 if TYPE_CHECKING:  # imported where used: each command loads only what it needs
     from game.profiles import Profile
@@ -71,7 +71,7 @@ def register(commands: argparse._SubParsersAction) -> None:
         "--child", metavar="CODE", help="record the session for this child (overrides the script's)"
     )
     play.add_argument("--no-record", action="store_true", help="do not keep the session in the database")
-    play.add_argument("--database", default=None, metavar="URL", help="database URL (default $BINDBOT_DATABASE_URL or ./data/bindbot.db)")
+    add_database_option(play)
     play.set_defaults(handler=_guarded(_play))
 
     sessions = commands.add_parser("sessions", help="the recorded play sessions")
@@ -83,30 +83,30 @@ def register(commands: argparse._SubParsersAction) -> None:
     listing.add_argument("--state", choices=("running", "finished", "interrupted"))
     listing.add_argument("--limit", type=_count, metavar="N", help="only the N newest")
     listing.add_argument("--json", action="store_true", help="print one JSON list")
-    listing.add_argument("--database", default=None, metavar="URL", help="database URL (default $BINDBOT_DATABASE_URL or ./data/bindbot.db)")
+    add_database_option(listing)
     listing.set_defaults(handler=_guarded(_sessions_list))
     show = session_commands.add_parser("show", help="print a session with its summary and events (JSON)")
     show.add_argument("id", type=_record_id, metavar="ID")
-    show.add_argument("--database", default=None, metavar="URL", help="database URL (default $BINDBOT_DATABASE_URL or ./data/bindbot.db)")
+    add_database_option(show)
     show.set_defaults(handler=_guarded(_sessions_show))
     export = session_commands.add_parser("export", help="everything kept about a session, replayable (JSON)")
     export.add_argument("id", type=_record_id, metavar="ID")
     export.add_argument("--out", type=Path, metavar="FILE", help="write to FILE instead of printing")
-    export.add_argument("--database", default=None, metavar="URL", help="database URL (default $BINDBOT_DATABASE_URL or ./data/bindbot.db)")
+    add_database_option(export)
     export.set_defaults(handler=_guarded(_sessions_export))
     replay = session_commands.add_parser(
         "replay", help="replay a session; writes DIR/result.json and DIR/result.png"
     )
     replay.add_argument("id", type=_record_id, metavar="ID")
     replay.add_argument("--out", type=Path, required=True, metavar="DIR")
-    replay.add_argument("--database", default=None, metavar="URL", help="database URL (default $BINDBOT_DATABASE_URL or ./data/bindbot.db)")
+    add_database_option(replay)
     replay.set_defaults(handler=_guarded(_sessions_replay))
     summary = session_commands.add_parser(
         "summary", help="a session's summary: DIR/summary.json and DIR/summary.png"
     )
     summary.add_argument("id", type=_record_id, metavar="ID")
     summary.add_argument("--out", type=Path, required=True, metavar="DIR")
-    summary.add_argument("--database", default=None, metavar="URL", help="database URL (default $BINDBOT_DATABASE_URL or ./data/bindbot.db)")
+    add_database_option(summary)
     summary.set_defaults(handler=_guarded(_sessions_summary))
 
     children = commands.add_parser(
@@ -117,17 +117,17 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     child_list = child_commands.add_parser("list", help="list children (a table; --json for JSON)")
     child_list.add_argument("--json", action="store_true", help="print one JSON list")
-    child_list.add_argument("--database", default=None, metavar="URL", help="database URL (default $BINDBOT_DATABASE_URL or ./data/bindbot.db)")
+    add_database_option(child_list)
     child_list.set_defaults(handler=_guarded(_children_list))
     add = child_commands.add_parser("add", help="add a child (or change their nickname)")
     add.add_argument("code", metavar="CODE")
     add.add_argument("--nickname", default=None)
-    add.add_argument("--database", default=None, metavar="URL", help="database URL (default $BINDBOT_DATABASE_URL or ./data/bindbot.db)")
+    add_database_option(add)
     add.set_defaults(handler=_guarded(_children_add))
     child_export = child_commands.add_parser("export", help="all of a child's data (JSON)")
     child_export.add_argument("code", metavar="CODE")
     child_export.add_argument("--out", type=Path, metavar="FILE", help="write to FILE instead of printing")
-    child_export.add_argument("--database", default=None, metavar="URL", help="database URL (default $BINDBOT_DATABASE_URL or ./data/bindbot.db)")
+    add_database_option(child_export)
     child_export.set_defaults(handler=_guarded(_children_export))
     progress = child_commands.add_parser(
         "progress", help="a child's progress over sessions (JSON; --out adds a PNG)"
@@ -136,12 +136,12 @@ def register(commands: argparse._SubParsersAction) -> None:
     progress.add_argument(
         "--out", type=Path, metavar="DIR", help="write DIR/progress.json and DIR/progress.png"
     )
-    progress.add_argument("--database", default=None, metavar="URL", help="database URL (default $BINDBOT_DATABASE_URL or ./data/bindbot.db)")
+    add_database_option(progress)
     progress.set_defaults(handler=_guarded(_children_progress))
     delete = child_commands.add_parser("delete", help="delete a child with all their sessions and events")
     delete.add_argument("code", metavar="CODE")
     delete.add_argument("--yes", action="store_true", help="really delete (there is no undo)")
-    delete.add_argument("--database", default=None, metavar="URL", help="database URL (default $BINDBOT_DATABASE_URL or ./data/bindbot.db)")
+    add_database_option(delete)
     delete.set_defaults(handler=_guarded(_children_delete))
 
 

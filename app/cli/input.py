@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import tempfile
@@ -10,6 +11,13 @@ from pathlib import Path
 
 class UsageError(Exception):
     """Bad input: ``bindbot`` reports it as one line on stderr and exits with status 2."""
+
+
+def add_database_option(parser: argparse.ArgumentParser) -> None:
+    """The one ``--database URL`` option of every command that reads or writes the records. The
+    default is game.store.database's, written out here: importing the store would load SQLAlchemy
+    (about 0.6 s) for every command."""
+    parser.add_argument("--database", default=None, metavar="URL", help="database URL (default $BINDBOT_DATABASE_URL or ./data/bindbot.db)")
 
 
 def read_json(path: Path) -> object:

@@ -9,7 +9,7 @@ import json
 import sys
 from pathlib import Path
 
-from app.cli.input import UsageError
+from app.cli.input import UsageError, add_database_option
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -18,7 +18,7 @@ def register(commands: argparse._SubParsersAction) -> None:
     serve.add_argument("--port", type=int, default=8000, help="web port (default 8000)")
     serve.add_argument("--viser-port", type=int, default=8080, help="viser 3-D console port (default 8080; 0: no console)")
     serve.add_argument("--viser-host", default="127.0.0.1", help="address the viser console listens on (default 127.0.0.1, whatever --host says)")
-    serve.add_argument("--database", default=None, metavar="URL", help="database URL (default $BINDBOT_DATABASE_URL or ./data/bindbot.db)")
+    add_database_option(serve)
     serve.add_argument("--engine-workers", type=int, default=None, metavar="N", help="processes that step the live sessions (default: one per core; 0: in the web process)")
     serve.add_argument("--secure-cookies", action="store_true", help="mark the login cookie Secure (when served over https, e.g. behind a TLS proxy)")
     serve.add_argument("--allowed-origin", action="append", default=[], metavar="ORIGIN", help="another origin whose pages may use this server (e.g. https://clinic.example behind a proxy); repeatable")
@@ -30,7 +30,7 @@ def register(commands: argparse._SubParsersAction) -> None:
     create.add_argument("name")
     create.add_argument("--password-file", type=Path, metavar="F", help="read the password from the first line of F")
     create.add_argument("--reset-password", action="store_true", help="set a new password on an existing account")
-    create.add_argument("--database", default=None, metavar="URL")
+    add_database_option(create)
     create.set_defaults(handler=_therapist_create)
 
     # `bench --server --sessions N`: the engine's `bench` parser gets two options and keeps its

@@ -240,3 +240,15 @@ def test_out_of_range_record_arguments_are_one_line(tmp_path, args, named):
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and named in lines[0] and "Traceback" not in result.stderr
+
+
+def test_database_option_states_the_stores_own_default(capsys):
+    """The --database help is written out (importing the store would load SQLAlchemy for every
+    command), so it must say what game.store.database really falls back to."""
+    from game.store.database import DEFAULT_PATH, ENV_URL
+
+    for command in (["serve"], ["therapist", "create"], ["sessions", "list"], ["children", "add"]):
+        with pytest.raises(SystemExit):
+            main([*command, "--help"])
+        out = " ".join(capsys.readouterr().out.split())
+        assert f"(default ${ENV_URL} or ./{DEFAULT_PATH})" in out, command
