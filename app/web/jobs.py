@@ -11,6 +11,8 @@ import asyncio
 import multiprocessing
 import os
 import tempfile
+import threading
+import time
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -19,6 +21,20 @@ from typing import Any, Callable
 from app.web.live import Refused
 
 PER_USER = 2
+PARENT_CHECK_S = 1.0
+
+
+def _end_with_parent(parent_pid: int) -> None:
+    """Each pool worker's initializer: the worker ends once the web process is gone. A SIGKILLed
+    server cannot shut its pool down, and a spawned worker would otherwise wait on its queue for
+    ever (with its resource tracker), one pair more after every crash."""
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(PARENT_CHECK_S)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="end-with-parent", daemon=True).start()
 
 
 class Jobs:
@@ -30,7 +46,12 @@ class Jobs:
 
     def _executor(self) -> ProcessPoolExecutor:
         if self._pool is None:  # made on first use: most servers never draw a picture
-            self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
+            self._pool = ProcessPoolExecutor(
+                self.workers,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=_end_with_parent,
+                initargs=(os.getpid(),),
+            )
         return self._pool
 
     async def run(self, user: str, function: Callable[..., Any], *args: Any) -> Any:
