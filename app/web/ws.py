@@ -129,6 +129,13 @@ async def _send(websocket: WebSocket, watcher: Watcher) -> None:
             return
 
 
+def _utf8_size(text: str, limit: int) -> int:
+    """A message's size in UTF-8 bytes, encoding only a text that could fit: one of more than
+    ``limit`` characters is more than ``limit`` bytes. (A lone surrogate counts its 3 bytes; the
+    JSON parser refuses it after.)"""
+    return len(text) if len(text) > limit else len(text.encode("utf-8", "surrogatepass"))
+
+
 async def _receive_commands(websocket: WebSocket, live_sessions: LiveSessions, live: LiveSession, child: bool, send, sender: asyncio.Task) -> None:
     limits = live_sessions.limits
     refusals: deque[float] = deque()  # when this socket's recent commands were over the budget
@@ -145,8 +152,8 @@ async def _receive_commands(websocket: WebSocket, live_sessions: LiveSessions, l
         text = message.get("text")
         if text is None:
             reply: dict[str, Any] | None = {"type": "error", "error": "send commands as JSON text"}
-        elif len(text) > limits.max_message_bytes:  # characters: a cheap bound checked before encoding
-            reply = {"type": "error", "error": f"message too large ({len(text)} characters; the limit is {limits.max_message_bytes} bytes)"}
+        elif (size := _utf8_size(text, limits.max_message_bytes)) > limits.max_message_bytes:
+            reply = {"type": "error", "error": f"message too large ({size} bytes or more; the limit is {limits.max_message_bytes} bytes)"}
         elif not live.budget.allow():  # checked before parsing: a flood costs as little as it can
             now = time.monotonic()
             refusals.append(now)

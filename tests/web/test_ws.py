@@ -117,6 +117,8 @@ def test_a_malformed_command_gets_an_error_frame_and_the_stream_goes_on(server, 
         assert reply(ws)["field"] == "command.profile"
         ws.send(json.dumps({"place": {"kind": "box", "x": 0.1, "y": 0.1, "pad": "x" * 5000}}))
         assert "too large" in reply(ws)["error"]
+        ws.send(json.dumps({"profile": "\u00e9" * 3000}, ensure_ascii=False))  # 3,000 characters, 6,000 bytes
+        assert "too large" in reply(ws)["error"]
         ws.send(b"\x00\x01")
         assert "JSON text" in reply(ws)["error"]
         got, _ = frames(ws, 10)
