@@ -3,6 +3,8 @@ and each therapist seeing only their own records (404 for anyone else's)."""
 
 from __future__ import annotations
 
+import re
+
 import pytest
 from fastapi.testclient import TestClient
 
@@ -19,31 +21,31 @@ def test_health_and_docs(app):
         assert "/api/sessions" in client.get("/openapi.json").json()["paths"]
 
 
-PROTECTED = [
-    ("get", "/api/me"),
-    ("get", "/api/children"),
-    ("post", "/api/children"),
-    ("get", "/api/children/C-1"),
-    ("delete", "/api/children/C-1"),
-    ("get", "/api/children/C-1/export"),
-    ("get", "/api/profiles"),
-    ("post", "/api/profiles"),
-    ("get", "/api/levels"),
-    ("get", "/api/sessions"),
-    ("post", "/api/sessions"),
-    ("get", "/api/sessions/1"),
-    ("post", "/api/sessions/1/commands"),
-    ("post", "/api/sessions/1/end"),
-    ("get", "/api/sessions/1/summary.png"),
-    ("post", "/api/compare"),
-]
+# docs/web.md: every other route needs the cookie (logout only drops it, logged in or not)
+PUBLIC = {"/api/health", "/api/login", "/api/logout", "/api/play/{code}"}
+SAMPLE = {"code": "C-1", "name": "typical", "session_id": "1", "plan_id": "1"}
 
 
-@pytest.mark.parametrize("method, path", PROTECTED)
-def test_protected_routes_need_alogin(app, method, path):
+def _api_routes() -> list[tuple[str, str]]:
+    """Every REST route the app declares (its OpenAPI paths), so a new route cannot slip past."""
+    paths = create_app(Settings(database_url="sqlite://", engine_workers=0)).openapi()["paths"]
+    return [(method, path) for path, operations in paths.items() for method in operations]
+
+
+def test_the_route_list_is_the_apps():
+    routes = _api_routes()
+    assert ("get", "/api/play-settings") in routes and ("post", "/api/compare") in routes
+    assert {path for _, path in routes} >= PUBLIC
+
+
+def test_protected_routes_need_alogin(app):
+    protected = [r for r in _api_routes() if r[1] not in PUBLIC]
     with TestClient(app) as client:
-        response = client.request(method, path, json={})
-        assert response.status_code == 401, (path, response.text)
+        answers = {
+            (method, path): client.request(method, re.sub(r"{(\w+)}", lambda m: SAMPLE[m.group(1)], path), json={}).status_code
+            for method, path in protected
+        }
+    assert len(answers) >= 25 and set(answers.values()) == {401}, {k: v for k, v in answers.items() if v != 401}
 
 
 def test_no_default_account_and_wrong_password(app):

@@ -1,5 +1,6 @@
 """What a play code opens: that one live session, and nothing else; and the declarations of the
-settings a therapist sets for the child's page."""
+settings a therapist sets for the child's page (for a logged-in therapist, like every route but
+health, login and the play code's)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ from typing import Any
 
 from fastapi import APIRouter, Request
 
-from app.web.deps import Live
+from app.web.deps import Live, User
 from app.web.engine_worker import child_description
 from game.play_settings import declarations
 from game.store import NotFound
@@ -17,7 +18,7 @@ settings_router = APIRouter(tags=["play"])
 
 
 @settings_router.get("/api/play-settings")
-def play_settings() -> list[dict[str, Any]]:
+def play_settings(user: User) -> list[dict[str, Any]]:
     """The child's page settings: name, label, kind (bool, number, choice), default, range."""
     return declarations()
 
