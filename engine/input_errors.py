@@ -27,7 +27,28 @@ _MISMATCH = {
     "none_required",
     "list_type",
 }
+# What a place takes, by the error of the union member that did not fit there.
+_KINDS = {
+    "string_type": "a string",
+    "model_type": "an object",
+    "model_attributes_type": "an object",
+    "dict_type": "an object",
+    "list_type": "a list",
+    "none_required": "null",
+    "int_type": "an integer",
+    "float_type": "a number",
+    "bool_type": "true or false",
+}
 _NAMES_A_FIELD = re.compile(r"^[A-Za-z_$][\w$.]*(\[\d+\])*(\.[A-Za-z_$][\w$]*(\[\d+\])*)*( - [\w$]+)?: ")
+
+
+def shown(value: Any, limit: int = 60) -> str:
+    """A value as the error quotes it: its repr, cut short with "..." inside its quotes."""
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    quote = text[-1] if text[-1] in "'\"" else ""
+    return text[: limit - 3 - len(quote)] + "..." + quote
 
 
 def _is_noise(part: str, tags: Collection[str]) -> bool:
@@ -35,7 +56,7 @@ def _is_noise(part: str, tags: Collection[str]) -> bool:
         part in tags
         or part.lower() in _LOCATION_NOISE
         or part[:1].isupper()
-        or part.startswith(("literal[", "function-", "list[", "dict[", "tuple[", "union["))
+        or part.startswith(("literal[", "function-", "list[", "dict[", "tuple[", "union[", "constrained-"))
     )
 
 
@@ -68,6 +89,12 @@ def describe_errors(errors: list[Any] | tuple[Any, ...], root: str = "", tags: C
         # meant (a level written out whose body is wrong, not a level's name)
         depth = lambda e: sum(1 for part in e["loc"] if isinstance(part, int) or not _is_noise(str(part), tags))
         first = max(errors, key=depth)  # the first of the deepest
+        where = location(tuple(first["loc"]), root, tags)
+        # refused by every member at the same place: say what the place takes ("a string or an object")
+        kinds = list(dict.fromkeys(_KINDS.get(e["type"], "") for e in errors if location(tuple(e["loc"]), root, tags) == where))
+        if len(kinds) > 1 and all(kinds):
+            got = "" if isinstance(first.get("input"), (dict, list)) else f" (got {shown(first['input'])})"
+            return f"{where}: must be {' or '.join(kinds)}{got}" if where else f"must be {' or '.join(kinds)}{got}"
     where = location(tuple(first["loc"]), root, tags)
     if first["type"] == "union_tag_invalid":  # a tagged union's tag names no member: name the tag's field
         ctx = first.get("ctx") or {}
@@ -80,7 +107,7 @@ def describe_errors(errors: list[Any] | tuple[Any, ...], root: str = "", tags: C
         if _NAMES_A_FIELD.match(message):
             return f"{where}.{message}" if where else message
     if first["type"] not in ("missing", "extra_forbidden") and not isinstance(first.get("input"), (dict, list)):
-        message += f" (got {first['input']!r:.60})"
+        message += f" (got {shown(first['input'])})"
     return f"{where}: {message}" if where else message
 
 
@@ -116,9 +143,9 @@ def plain_message(error: Any) -> str:
         "missing": "is required",
         "extra_forbidden": "is not a known field",
         "string_too_long": f"must be at most {ctx.get('max_length')} characters",
-        "string_too_short": f"must be at least {ctx.get('min_length')} characters",
+        "string_too_short": "must not be empty" if ctx.get("min_length") == 1 else f"must be at least {ctx.get('min_length')} characters",
         "too_long": f"must have at most {ctx.get('max_length')} entries",
-        "too_short": f"must have at least {ctx.get('min_length')} entries",
+        "too_short": "must not be empty" if ctx.get("min_length") == 1 else f"must have at least {ctx.get('min_length')} entries",
         "greater_than_equal": f"must be {ctx.get('ge')} or more",
         "less_than_equal": f"must be {ctx.get('le')} or less",
         "greater_than": f"must be more than {ctx.get('gt')}",
@@ -129,5 +156,6 @@ def plain_message(error: Any) -> str:
     # pydantic's stock phrases, in the words of the rest of the messages
     for stock, plain in (("Input should be a valid ", "must be a "), ("Input should be ", "must be "), ("String should ", "must ")):
         if message.startswith(stock):
-            return plain + message[len(stock):]
-    return message
+            message = plain + message[len(stock):]
+            break
+    return re.sub(r"\bbe a (?=[aeiou])", "be an ", message)  # "must be an integer"

@@ -15,13 +15,13 @@ A script's timeline entry is a command with the simulated time it happens at: ``
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Any
 
 from pydantic import model_validator
 
 from game.levels import Coordinate, Item
 from game.profiles import ProfileRef, Tune, resolve_profile
-from game.validation import GameError, Strict, bounded, bounded_int, validate
+from game.validation import Flag, GameError, Strict, bounded, bounded_int, validate
 
 COMMAND_KEYS = ("place", "move", "remove", "go", "stop", "reset", "profile", "tune")
 MAX_TIME_S = 24 * 3600.0
@@ -44,9 +44,9 @@ class Command(Strict):
     place: Item | None = None
     move: Move | None = None
     remove: Remove | None = None
-    go: Literal[True] | None = None
-    stop: Literal[True] | None = None
-    reset: Literal[True] | None = None
+    go: Flag | None = None
+    stop: Flag | None = None
+    reset: Flag | None = None
     profile: ProfileRef | None = None
     tune: Tune | None = None
 

@@ -31,7 +31,7 @@ from engine.arm.table import TABLE_X, TABLE_Y
 from engine.robot import EPuckParams
 from engine.scene import Box, Circle, Scene, Start, Target
 from game.profiles import Name
-from game.validation import GameError, Strict, bounded, validate
+from game.validation import GameError, Strict, bounded, text, validate
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 LEVELS_DIR = DATA_DIR / "levels"
@@ -109,8 +109,8 @@ class Level(Strict):
         None, alias="$schema", description="optional, for editors: the schema's path"
     )
     name: Name
-    title: Annotated[str, Field(max_length=80)] = ""
-    description: Annotated[str, Field(max_length=1000)] = ""
+    title: text(80) = ""
+    description: text(1000, lines=True) = ""
     body: Literal["epuck", "arm"] = Field(
         "epuck",
         description="who plays: the e-puck robot, or the arm at a table (its shoulder at (0, 0), +y forward; targets are toys to grasp, boxes and circles are blocks and cups)",

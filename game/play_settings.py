@@ -12,7 +12,7 @@ from pydantic import Field, StrictBool
 
 from engine.params import Param
 from game.levels import Level
-from game.validation import Strict, declared
+from game.validation import Change, Strict, declared
 
 VOLUME = Param("volume", 0.5, 0.0, 1.0, live=True, doc="loudness of the page's sounds")
 IDLE = Param(
@@ -38,7 +38,7 @@ class PlaySettings(Strict):
         return PlaySettings.model_validate({**self.model_dump(), **change.model_dump(exclude_none=True)})
 
 
-class SettingsChange(Strict):
+class SettingsChange(Change):
     """Some of the settings (the others stay)."""
 
     speech: StrictBool | None = None

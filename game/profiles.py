@@ -25,7 +25,7 @@ from engine.cues import CueModel, CueParams
 from engine.params import PROPRIO_DELAY, VISUAL_DELAY, WINDOW
 from engine.arm.config import ArmConfig
 from engine.simulation import FIELD_PRESETS, SensorNoise, SimConfig
-from game.validation import GameError, Strict, bounded, declared, validate
+from game.validation import Change, GameError, Strict, bounded, declared, text, validate
 
 NAME_PATTERN = r"^[a-z0-9][a-z0-9-]{0,39}$"
 Name = Annotated[str, Field(pattern=NAME_PATTERN, strict=True)]
@@ -87,7 +87,7 @@ class Profile(Strict):
     """One integration profile. Every field has the engine's default except the name."""
 
     name: Name = "custom"
-    title: Annotated[str, Field(max_length=80)] = ""
+    title: text(80) = ""
     based_on: Name | None = Field(None, description="the profile this one was changed from while playing")
     visual_delay_s: VisualDelay = VISUAL_DELAY.default
     proprio_delay_s: ProprioDelay = PROPRIO_DELAY.default
@@ -147,7 +147,7 @@ class _PartialNoise(Strict):
     motor_noise: Probability | None = None
 
 
-class Tune(Strict):
+class Tune(Change):
     """A live change of some of the current profile's settings (the others stay)."""
 
     visual_delay_s: VisualDelay | None = None

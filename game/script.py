@@ -28,14 +28,16 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import ConfigDict, Field, model_validator
 
+from engine.input_errors import shown
 from game.commands import TimedCommand
 from game.levels import BUILTIN_ORDER, Layout, LayoutError, Level, builtin_level
 from game.profiles import Profile, ProfileRef, resolve_profile
 from game.session import PlayResult, PlaySession, Recorder
-from game.validation import GameError, Strict, bounded_int, validate
+from game.validation import GameError, Strict, bounded_int, text, validate
 
 MAX_TIMELINE = 10_000
 CODE_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]{1,31}$"
+Nickname = text(40)  # one rule for nicknames too: a script's child and the web's
 
 LevelRef = Union[Literal[BUILTIN_ORDER], Level]
 
@@ -44,9 +46,7 @@ class ChildRef(Strict):
     """A child in the records: a pseudonymous code and a nickname, nothing else."""
 
     code: Annotated[str, Field(pattern=CODE_PATTERN, strict=True)]
-    nickname: (
-        Annotated[str, Field(min_length=1, max_length=40, pattern=r"^[^\x00-\x1f]*$", strict=True)] | None
-    ) = None
+    nickname: Annotated[Nickname, Field(min_length=1, strict=True)] | None = None
 
 
 class Script(Strict):
@@ -86,7 +86,7 @@ def parse_script(data: Any, root: str = "") -> Script:
     if isinstance(data, Script):
         script = data
     elif not isinstance(data, dict):
-        raise GameError(f"{root or 'script'}: must be a JSON object, got {type(data).__name__} {data!r:.40}")
+        raise GameError(f"{root or 'script'}: must be a JSON object, got {type(data).__name__} {shown(data, 40)}")
     else:
         script = validate(Script, data, root)
     check_timeline(script.resolved_level, script.timeline, root)

@@ -3,12 +3,14 @@ one-line description of a pydantic error (``where.field: what is wrong (got valu
 
 from __future__ import annotations
 
+import re
 from typing import Annotated, Any
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, StrictBool, ValidationError, model_validator
 from pydantic_core import PydanticCustomError
 
 from engine.input_errors import describe as describe_input_error
+from engine.input_errors import shown
 from engine.params import Param
 
 
@@ -20,6 +22,53 @@ class Strict(BaseModel):
     """Base of every input model: unknown keys are errors, values are immutable."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Change(Strict):
+    """Base of a partial change (the settings it names change, the others stay). One that names
+    none would change nothing yet be recorded as a change, and a null would be dropped unseen:
+    both are errors."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _names_something(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            nulls = [key for key, value in data.items() if value is None]
+            if nulls:
+                raise ValueError(f"{nulls[0]}: must not be null (leave it out to keep what it is)")
+            if not data:
+                raise ValueError(f"needs at least one of {', '.join(cls.model_fields)}")
+        return data
+
+
+def _only_true(value: bool) -> bool:
+    if value is not True:
+        raise PydanticCustomError("only_true", "must be true (leave it out otherwise)")
+    return value
+
+
+# A command's flag ({"go": true}): only the JSON literal true. pydantic's Literal[True] takes 1
+# and 1.0 too, even in strict mode.
+Flag = Annotated[StrictBool, AfterValidator(_only_true), Field(json_schema_extra={"const": True})]
+
+
+_CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f]")  # all but tab and newline
+_CONTROL_OR_BREAK = re.compile(r"[\x00-\x1f\x7f]")
+
+
+def text(max_length: int, *, lines: bool = False) -> Any:
+    """A person's free text (a nickname, a title; ``lines``: a description, which may have
+    line breaks and tabs): no control characters, which no page shows and PostgreSQL refuses
+    (a NUL) in a text column."""
+    banned = _CONTROL if lines else _CONTROL_OR_BREAK
+
+    def check(value: str) -> str:
+        if banned.search(value):
+            raise PydanticCustomError("control_character", "must not contain control characters" + ("" if lines else " or line breaks"))
+        return value
+
+    # the schema says the same to editors; the check is ours, for its message
+    return Annotated[str, Field(max_length=max_length, json_schema_extra={"pattern": f"^[^{banned.pattern[1:-1]}]*$"}), AfterValidator(check)]
 
 
 def _fmt(value: float) -> str:
@@ -77,7 +126,7 @@ def describe(error: ValidationError, root: str) -> str:
 def validate(model: type[BaseModel], data: Any, root: str) -> Any:
     """``model.model_validate(data)`` with any error turned into a one-line GameError."""
     if not isinstance(data, dict):
-        raise GameError(f"{root}: must be a JSON object, got {type(data).__name__} {data!r:.40}")
+        raise GameError(f"{root}: must be a JSON object, got {type(data).__name__} {shown(data, 40)}")
     try:
         return model.model_validate(data)
     except ValidationError as error:

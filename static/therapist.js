@@ -453,7 +453,7 @@
   // "plan.1.level": the plan's row (the index as the server counts it, from 0 in pydantic's
   // locations), then its part
   function planControl(field) {
-    const m = /^plan\.(\d+)(?:\.(\w+))?/.exec(field);
+    const m = /^plan\[(\d+)\](?:\.(\w+))?/.exec(field);  // the server's paths: plan[1].attempt_s
     if (!m) return null;
     const rows = $("plan-steps").children, li = rows[Number(m[1])] || rows[rows.length - 1];
     if (!li) return null;

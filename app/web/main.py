@@ -127,6 +127,21 @@ def _invalid_input(message: str, detail: list[dict[str, Any]]) -> JSONResponse:
     return _error(422, message, field=where if what else None, detail=detail)
 
 
+def _whole_body_problem(errors: list[dict[str, Any]]) -> str | None:
+    """What is wrong with a request body as a whole (not JSON, empty, not an object), else None."""
+    for e in errors:
+        if e.get("type") == "json_invalid":
+            where = f" at character {e['loc'][0]}" if e["loc"] and isinstance(e["loc"][0], int) else ""
+            return f"the body is not valid JSON ({(e.get('ctx') or {}).get('error', 'cannot parse it')}{where})"
+    first = errors[0] if errors else {}
+    if first.get("loc") == ():
+        if first.get("type") == "missing":
+            return "the body is empty; send a JSON object"
+        if first.get("type") in ("model_attributes_type", "model_type", "dict_type"):
+            return "the body must be a JSON object, sent as Content-Type application/json"
+    return None
+
+
 def _without_source(loc: Any) -> tuple:
     """('body', 'code') -> ('code',): the person wrote the field, not where FastAPI found it."""
     loc = tuple(loc or ())
@@ -187,6 +202,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def _invalid(_request: Request, error: RequestValidationError) -> JSONResponse:
         errors = [{**e, "loc": _without_source(e.get("loc"))} for e in error.errors()]
         detail = [{"loc": e["loc"], "msg": plain_message(e), "type": e.get("type")} for e in errors]
+        whole = _whole_body_problem(errors)
+        if whole is not None:  # no field is at fault: the body itself
+            return _error(422, whole, field=None, detail=detail)
         return _invalid_input(describe_errors(errors), detail)
 
     @app.exception_handler(StarletteHTTPException)

@@ -157,7 +157,7 @@ BAD_LEVEL = {
 
 MALFORMED = [
     ("{not json", [], "not valid JSON"),
-    ({**SCRIPT, "seed": "one"}, [], "seed: must be a integer"),
+    ({**SCRIPT, "seed": "one"}, [], "seed: must be an integer"),
     ({**SCRIPT, "level": "castle"}, [], "level: must be"),
     (BAD_LEVEL, [], "level.items[0]: box at (0.52, 0.5), 0.06 x 0.06 m is on the robot's start"),
     ({**SCRIPT, "profile": {"window_s": 5}}, [], "profile.window_s: must lie in 0.05..2 s (got 5)"),

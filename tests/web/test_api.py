@@ -113,6 +113,45 @@ def test_bad_command_is_422_and_changes_nothing(ana):
     assert after["items"] == before and after["state"] == "ready"
 
 
+def _refusal(response) -> tuple[str, str | None]:
+    assert response.status_code == 422, response.text
+    return response.json()["error"], response.json()["field"]
+
+
+JSON = {"content-type": "application/json"}
+
+
+def test_refusals_name_what_the_person_wrote_and_nothing_internal(ana):
+    """An outside review's cases: each error is a sentence about the body or the field the person
+    sent (no pydantic names, no Python reprs, one path style), and strict values stay strict."""
+    post = lambda path, **kw: _refusal(ana.post(path, **kw))
+    assert post("/api/sessions", content=b"not json", headers=JSON) == ("the body is not valid JSON (Expecting value at character 0)", None)
+    assert post("/api/children", content=b"", headers=JSON) == ("the body is empty; send a JSON object", None)
+    assert post("/api/children", content=b'{"code": "C-1"}', headers={"content-type": "text/plain"})[1] is None
+    assert "b'" not in post("/api/children", content=b'{"code": "C-1"}', headers={"content-type": "text/plain"})[0]
+    assert post("/api/sessions", json={"level": "L" * 41}) == ("level: must be at most 40 characters (got 'LLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLL')", "level")
+    assert post("/api/sessions", json={"level": 5}) == ("level: must be a string or an object (got 5)", "level")
+    assert post("/api/sessions", json={"plan": [{"level": "free-play"}, {"level": 5}]})[1] == "plan[1].level"
+    assert post("/api/sessions", json={"plan": [{"level": "free-play"}, {"level": "free-play", "profile": "nope"}]})[1] == "plan[1].profile"
+    assert post("/api/sessions", json={"seed": "3"}) == ("seed: must be an integer (got '3')", "seed")  # as /api/compare
+    assert post("/api/children", json={"code": "C-9", "nickname": "a\u0000b"})[1] == "nickname"
+    assert post("/api/children", json={"code": "C-9", "nickname": "two\nlines"})[1] == "nickname"
+    long = post("/api/children", json={"code": "C-9", "nickname": "x" * 100})[0]
+    assert long.endswith("...')") and len(long) < 140  # cut short inside its quotes
+    assert "UUID" in _refusal(ana.get("/api/plans/0"))[0]
+    assert _compare(ana, level="around-the-block", picture="yes").status_code == 422
+    assert ana.get("/api/children").json() == [] and ana.get("/api/sessions").json() == []
+
+    started = ana.post("/api/sessions", json={"level": "reach-the-star"}).json()
+    for body, field in (({"go": 1}, "go"), ({"stop": 1.0}, "stop"), ({"tune": {}}, "tune"), ({"tune": {"window_s": None}}, "tune.window_s")):
+        assert _refusal(ana.post(f"/api/sessions/{started['id']}/commands", json=body))[1] == field, body
+    for body, field in (({"fan": None}, "fan"), ({}, None)):
+        assert _refusal(ana.put(f"/api/sessions/{started['id']}/settings", json=body))[1] == field, body
+    snapshot = ask(ana, started["id"])
+    assert snapshot["state"] == "ready" and snapshot["profile"] == "typical"
+    assert ask(ana, started["id"], "result").events == []  # nothing was recorded
+
+
 def test_a_session_from_start_to_summary(ana):
     assert ana.post("/api/children", json={"code": "C-0042", "nickname": "Sky"}).status_code == 201
     started = ana.post("/api/sessions", json={"child": "C-0042", "level": "reach-the-star", "profile": "visual-delayed", "seed": 3})

@@ -340,6 +340,12 @@ def test_a_two_level_plan_moves_on_to_its_next_level_and_ends_with_its_summary(d
         rows.nth(0).locator(".plan-level").select_option("straight-ahead")
         rows.nth(1).locator(".plan-level").select_option("straight-ahead-too")
         rows.nth(1).locator(".plan-profile").select_option("visual-delayed")
+        # a bad row's error stands beside that row's control (the server says plan[1].attempt_s)
+        rows.nth(1).locator(".plan-attempt").fill("2")
+        page.click("#plan-go")
+        page.wait_for_selector("#plan-steps li:nth-child(2) .plan-attempt[aria-invalid='true']")
+        assert "5..600" in rows.nth(1).inner_text()
+        assert page.locator("#start [aria-invalid='true']").count() == 1  # that one only
         rows.nth(1).locator(".plan-attempt").fill("25")
         page.click("#plan-go")
         page.wait_for_function("window.bindbot.frame !== null && window.bindbot.frame.session === window.bindbot.live.id")

@@ -13,7 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from app.web import jobs
 from app.web.deps import JobsDep, Live, Records, User
 from app.web.live import Refused
-from game.script import CODE_PATTERN  # one rule for child codes, on the command line and here
+from game.script import CODE_PATTERN, Nickname  # one rule for child codes and nicknames, on the command line and here
 
 router = APIRouter(prefix="/api/children", tags=["children"])
 
@@ -21,12 +21,12 @@ router = APIRouter(prefix="/api/children", tags=["children"])
 class ChildBody(BaseModel):
     model_config = ConfigDict(extra="forbid")
     code: Annotated[str, Field(pattern=CODE_PATTERN, description="a pseudonymous code, e.g. C-0042; never the child's name")]
-    nickname: Annotated[str, Field(max_length=40)] = ""
+    nickname: Nickname = ""
 
 
 class NicknameBody(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    nickname: Annotated[str, Field(max_length=40)]
+    nickname: Nickname
 
 
 @router.get("")

@@ -14,7 +14,7 @@ from typing import Annotated, Any
 import numpy as np
 from fastapi import APIRouter
 from fastapi.concurrency import run_in_threadpool
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
 from app.web import jobs
 from app.web.deps import JobsDep, Live, Records, User
@@ -38,7 +38,7 @@ class CompareBody(BaseModel):
     profile_a: Ref = Field(description="a profile's name (built-in or yours) or a profile object")
     profile_b: Ref = Field(description="the other profile")
     seed: Annotated[int, Field(ge=0, le=2**31 - 1, strict=True)] = 0
-    picture: bool = Field(True, description="include the comparison figure as a base64 PNG")
+    picture: StrictBool = Field(True, description="include the comparison figure as a base64 PNG")
 
 
 def recorded_layout(records: TherapistStore, session_id: int) -> Level:

@@ -3,6 +3,7 @@ with ``POST /api/sessions`` and a ``plan``; ``POST /api/sessions/{id}/next`` mov
 
 from __future__ import annotations
 
+import uuid
 from typing import Annotated, Any
 
 from fastapi import APIRouter
@@ -11,9 +12,9 @@ from fastapi import Path as FastPath
 from app.web.deps import Records
 
 router = APIRouter(prefix="/api/plans", tags=["plans"])
-PlanId = Annotated[str, FastPath(pattern=r"^[0-9a-f-]{36}$", description="the plan's id")]
+PlanId = Annotated[uuid.UUID, FastPath(description="the plan's id")]
 
 
 @router.get("/{plan_id}")
 def show_plan(plan_id: PlanId, records: Records) -> dict[str, Any]:
-    return records.plan(plan_id)
+    return records.plan(str(plan_id))

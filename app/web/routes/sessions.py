@@ -41,7 +41,7 @@ class StartBody(BaseModel):
     child: Annotated[str | None, Field(max_length=32, description="the child's code (one of yours)")] = None
     level: Ref = Field("free-play", description="a level's name (built-in or yours) or a level object")
     profile: Ref = Field("typical", description="a profile's name (built-in or yours) or a profile object")
-    seed: Annotated[int, Field(ge=0, le=2**31 - 1)] = 0
+    seed: Annotated[int, Field(ge=0, le=2**31 - 1, strict=True)] = 0
     ghost: Ref | None = Field(None, description="a second profile to run beside it, for comparison")
     attempt_s: AttemptS | None = None
     settings: SettingsChange | None = Field(None, description="the child's page: speech, sound, volume, fan, idle time")
@@ -109,8 +109,8 @@ async def start_session(body: StartBody, user: User, records: Records, live_sess
     def check() -> tuple[Level, Profile, Profile | None, plans.LivePlan | None]:
         plan = None
         if body.plan is not None:
-            levels = [resolve_level(records, step.level, f"plan.{i}.level", step.attempt_s) for i, step in enumerate(body.plan)]
-            profiles = [resolve_profile(records, step.profile, f"plan.{i}.profile") for i, step in enumerate(body.plan)]
+            levels = [resolve_level(records, step.level, f"plan[{i}].level", step.attempt_s) for i, step in enumerate(body.plan)]
+            profiles = [resolve_profile(records, step.profile, f"plan[{i}].profile") for i, step in enumerate(body.plan)]
             plan = plans.new_plan(levels, profiles)
             level, profile = plan.level, plan.profile
         else:
