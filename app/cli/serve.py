@@ -84,9 +84,7 @@ def _hosts(host: str, origins: tuple[str, ...]) -> tuple[str, ...] | None:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    import uvicorn
-
-    from app.web.main import Settings, create_app, uvicorn_options
+    from app.web.main import Settings, create_app, server
 
     port = _port(args.port, "--port")
     viser_port = _port(args.viser_port, "--viser-port") or None
@@ -115,7 +113,7 @@ def _serve(args: argparse.Namespace) -> int:
     for what, host in (("", args.host), ("the viser console ", args.viser_host if viser_port else "127.0.0.1")):
         if host not in ("127.0.0.1", "localhost", "::1"):
             print(f"bindbot: note: {what}listening on {host}, reachable from other machines", file=sys.stderr)
-    uvicorn.run(app, host=args.host, port=port, log_level="warning", **uvicorn_options())
+    server(app, args.host, port).run()
     print("bindbot: stopped; live sessions were recorded as ended", flush=True)
     return 0
 

@@ -42,18 +42,17 @@ def free_port() -> int:
 def _serve(port: int, sessions: int, database: str, engine_workers: int | None, flood: bool) -> None:
     """The server process: an app with ``sessions`` recorded live sessions already driving (and
     one more for the flooder)."""
-    import uvicorn
 
     from app.web.live import Limits
-    from app.web.main import Settings, create_app, uvicorn_options
+    from app.web.main import Settings, create_app
+    from app.web.main import server as web_server
     from game.levels import builtin_level
     from game.profiles import builtin_profile
 
     total = sessions + (1 if flood else 0)
     limits = Limits(max_live_sessions=max(total, 1), max_live_per_therapist=max(total, 1))
     app = create_app(Settings(database_url=database, limits=limits, engine_workers=engine_workers))
-    config = uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", **uvicorn_options())
-    server = uvicorn.Server(config)
+    server = web_server(app, "127.0.0.1", port)
 
     async def main() -> None:
         task = asyncio.create_task(server.serve())

@@ -9,8 +9,11 @@ slow pictures are drawn in the job pool.
 
 from __future__ import annotations
 
+import asyncio
 import gc
 import logging
+import socket
+import time
 import re
 import warnings
 from contextlib import asynccontextmanager
@@ -19,6 +22,7 @@ from pathlib import Path
 from typing import Any, AsyncIterator
 
 import fastapi_offline
+import uvicorn
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.docs import get_swagger_ui_html
@@ -104,6 +108,34 @@ def uvicorn_options() -> dict[str, Any]:
         "http": guarded_protocol(connection_cap()),
         "ws": GuardedWebSocketProtocol,
     }
+
+
+SHUTDOWN_FLUSH_S = 2.0  # how long the watchers of ended sessions get to send their last frames
+
+
+class Server(uvicorn.Server):
+    """uvicorn's server for this app (``bindbot serve``, the tests, the load benchmark). On
+    Ctrl-C or SIGTERM uvicorn closes every socket with 1012 before the app's own shutdown runs;
+    this one first ends the live sessions (each recorded as ended by "server") and lets their
+    watchers send the last frame and ``{"type": "closed", "why": "server"}``."""
+
+    def __init__(self, config: uvicorn.Config, live: LiveSessions) -> None:
+        super().__init__(config)
+        self.live = live
+
+    async def shutdown(self, sockets: list[socket.socket] | None = None) -> None:
+        lives = self.live.all()
+        if lives:
+            await self.live.end_all()
+            deadline = time.monotonic() + SHUTDOWN_FLUSH_S
+            while any(w.role != "console" for live in lives for w in live.watchers) and time.monotonic() < deadline:
+                await asyncio.sleep(0.02)
+        await super().shutdown(sockets)
+
+
+def server(app: FastAPI, host: str, port: int) -> Server:
+    """The server of ``app`` on ``host:port`` with ``uvicorn_options``: ``run()`` it."""
+    return Server(uvicorn.Config(app, host=host, port=port, log_level="warning", **uvicorn_options()), app.state.live)
 
 
 def quiet_logs() -> None:

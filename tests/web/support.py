@@ -9,10 +9,9 @@ from contextlib import contextmanager
 from typing import Iterator
 
 import httpx
-import uvicorn
 
 from app.web.auth import create_therapist
-from app.web.main import uvicorn_options, Settings, create_app
+from app.web.main import Settings, create_app, server
 from game.store import Store
 
 PASSWORD = "correct horse battery"
@@ -58,8 +57,7 @@ class LiveServer:
         self.socket.bind(("127.0.0.1", 0))
         self.port = self.socket.getsockname()[1]
         self.app = create_app(settings)
-        config = uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="warning", **uvicorn_options())
-        self.server = uvicorn.Server(config)
+        self.server = server(self.app, "127.0.0.1", self.port)  # bindbot serve's own
         self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self.socket]}, daemon=True)
 
     @property

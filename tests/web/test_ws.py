@@ -185,6 +185,44 @@ def test_therapist_socket_needs_the_owner_and_may_change_the_profile(server, ses
         assert json.loads(ws.recv(timeout=5))["error"] == "no game with this code"
 
 
+def test_a_server_stopping_tells_every_watcher_why_and_records_the_session_as_ended(tmp_path):
+    """Ctrl-C (uvicorn's should_exit): uvicorn would close the sockets with 1012 before the app's
+    shutdown; bindbot's server first ends the live sessions, so the child's and the therapist's
+    sockets each get the last frame and "closed" with why "server", then a normal close."""
+    from websockets.exceptions import ConnectionClosed
+
+    from game.store import Store
+
+    url = f"sqlite:///{tmp_path / 'stop.db'}"
+    add_therapist(url, "ana")
+    with live_server(url) as running:
+        client = running.login("ana")
+        started = client.post("/api/sessions", json={"level": "reach-the-star", "seed": 1}).json()
+        cookie = f"bindbot_session={client.cookies['bindbot_session']}"
+        with connect(f"{running.ws_url}/ws/play/{started['code']}") as child, \
+                connect(f"{running.ws_url}/ws/sessions/{started['id']}", additional_headers={"Cookie": cookie}) as owner:
+            frames(child, 2)
+            frames(owner, 2)
+            child.send(json.dumps({"go": True}))
+            reply(child)
+            running.server.should_exit = True  # what Ctrl-C does
+            for ws in (child, owner):
+                last = None
+                with pytest.raises(ConnectionClosed) as closed:
+                    while True:
+                        last = json.loads(ws.recv(timeout=10))
+                assert last == {"type": "closed", "reason": "the server is shutting down", "why": "server"}
+                assert closed.value.rcvd.code == 1000
+        client.close()
+    store = Store(url)
+    try:
+        (listed,) = store.for_therapist("ana").list_sessions()
+        record = store.for_therapist("ana").show_session(listed["id"])
+        assert listed["state"] == "finished" and record["summary"]["ended_because"] == "server"
+    finally:
+        store.close()
+
+
 def _stalled_client(port: int, path: str) -> socket.socket:
     """A WebSocket client that completes the handshake and then never reads again."""
     sock = socket.socket()
