@@ -14,7 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from app.cli.input import UsageError, add_database_option, check_out_dir, print_json, print_table, read_json
+from app.cli.input import UsageError, add_database_option, check_out_dir, check_out_file, print_json, print_table, read_json, write_file
 
 if TYPE_CHECKING:  # imported where used: each command loads only what it needs
     from game.profiles import Profile
@@ -92,6 +92,7 @@ def register(commands: argparse._SubParsersAction) -> None:
     export = session_commands.add_parser("export", help="everything kept about a session, replayable (JSON)")
     export.add_argument("id", type=_record_id, metavar="ID")
     export.add_argument("--out", type=Path, metavar="FILE", help="write to FILE instead of printing")
+    export.add_argument("--force", action="store_true", help="replace FILE if it exists")
     add_database_option(export)
     export.set_defaults(handler=_guarded(_sessions_export))
     replay = session_commands.add_parser(
@@ -127,6 +128,7 @@ def register(commands: argparse._SubParsersAction) -> None:
     child_export = child_commands.add_parser("export", help="all of a child's data (JSON)")
     child_export.add_argument("code", metavar="CODE")
     child_export.add_argument("--out", type=Path, metavar="FILE", help="write to FILE instead of printing")
+    child_export.add_argument("--force", action="store_true", help="replace FILE if it exists")
     add_database_option(child_export)
     child_export.set_defaults(handler=_guarded(_children_export))
     progress = child_commands.add_parser(
@@ -276,20 +278,21 @@ def _sessions_show(args: argparse.Namespace) -> int:
     return 0
 
 
-def _write_or_print(data: Any, out: Path | None) -> None:
-    if out is None:
+def _export(args: argparse.Namespace, read: Callable[[], Any]) -> int:
+    """An export: ``--out FILE`` is checked before the records are read, then written whole."""
+    if args.out is not None:
+        check_out_file(args.out, args.force)
+    data = read()
+    if args.out is None:
         print_json(data)
-        return
-    if out.is_dir():
-        raise UsageError(f"--out: {out} is a folder; give a file name")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(data, indent=1) + "\n")
-    print(json.dumps({"out": str(out)}))
+    else:
+        write_file(args.out, json.dumps(data, indent=1) + "\n")
+        print(json.dumps({"out": str(args.out)}))
+    return 0
 
 
 def _sessions_export(args: argparse.Namespace) -> int:
-    _write_or_print(_open_store(args).export_session(args.id), args.out)
-    return 0
+    return _export(args, lambda: _open_store(args).export_session(args.id))
 
 
 def _replayed(args: argparse.Namespace, session_id: int) -> tuple[dict[str, Any], PlayResult, bool | None]:
@@ -366,8 +369,8 @@ def _children_add(args: argparse.Namespace) -> int:
 
 
 def _children_export(args: argparse.Namespace) -> int:
-    _write_or_print(_open_store(args).export_child(_child_code(args.code)), args.out)
-    return 0
+    code = _child_code(args.code)
+    return _export(args, lambda: _open_store(args).export_child(code))
 
 
 def _children_progress(args: argparse.Namespace) -> int:

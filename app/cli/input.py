@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import tempfile
 from pathlib import Path
 
@@ -20,16 +21,54 @@ def add_database_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--database", default=None, metavar="URL", help="database URL (default $BINDBOT_DATABASE_URL or ./data/bindbot.db)")
 
 
+def read_text(path: Path, option: str | None = None) -> str:
+    """A UTF-8 text file, every failure a one-line UsageError (named by ``option`` or the path)."""
+    name = option or str(path)
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as error:
+        raise UsageError(f"{name}: not UTF-8 text (byte 0x{error.object[error.start]:02x} at position {error.start})") from None
+    except OSError as error:
+        where = f"cannot read {path}" if option else "cannot read"
+        raise UsageError(f"{name}: {where} ({error.strerror or error})") from None
+
+
 def read_json(path: Path) -> object:
     """Load a JSON file, turning every failure into a one-line UsageError."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise UsageError(f"{path}: cannot read ({error.strerror})") from None
+    text = read_text(path)
     try:
         return json.loads(text)
     except json.JSONDecodeError as error:
         raise UsageError(f"{path}: not valid JSON ({error.msg} at line {error.lineno} column {error.colno})") from None
+    except RecursionError:
+        raise UsageError(f"{path}: nested too deeply to read") from None
+    except ValueError:  # an integer of more digits than Python converts (4300)
+        raise UsageError(f"{path}: holds a number too long to read (over {sys.get_int_max_str_digits()} digits)") from None
+
+
+def check_out_file(out: Path, force: bool = False, option: str = "--out") -> Path:
+    """Make sure ``out`` can be written as a new file (an existing one only with ``force``),
+    before a command reads or records anything."""
+    if out.is_dir():
+        raise UsageError(f"{option}: {out} is a folder; give a file name")
+    if out.exists() and not force:
+        raise UsageError(f"{option}: {out} exists; give a new name, or --force to replace it")
+    check_out_dir(out.parent if str(out.parent) else Path("."), option)
+    return out
+
+
+def write_file(out: Path, text: str, option: str = "--out") -> None:
+    """Write ``text`` to ``out`` whole or not at all: a temporary file beside it, then renamed
+    over it (a killed process leaves the old file, or none, never half a file)."""
+    tmp = None
+    try:
+        with tempfile.NamedTemporaryFile("w", encoding="utf-8", dir=out.parent, prefix=f".{out.name}.", delete=False) as tmp:
+            tmp.write(text)
+        os.replace(tmp.name, out)
+    except OSError as error:
+        if tmp is not None:
+            Path(tmp.name).unlink(missing_ok=True)
+        raise UsageError(f"{option}: cannot write {out}: {error.strerror or error}") from None
 
 
 def check_out_dir(out: Path, option: str = "--out") -> Path:

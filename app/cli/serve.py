@@ -9,7 +9,7 @@ import json
 import sys
 from pathlib import Path
 
-from app.cli.input import UsageError, add_database_option
+from app.cli.input import UsageError, add_database_option, read_text
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -127,10 +127,8 @@ def _therapist_create(args: argparse.Namespace) -> int:
     except AccountError as error:
         raise UsageError(str(error)) from None
     if args.password_file is not None:
-        try:
-            password = args.password_file.read_text(encoding="utf-8").splitlines()[0] if args.password_file.stat().st_size else ""
-        except OSError as error:
-            raise UsageError(f"--password-file: {error.strerror or error}") from None
+        lines = read_text(args.password_file, "--password-file").splitlines()
+        password = lines[0] if lines else ""
     elif not sys.stdin.isatty():  # piped in (or nothing at all): one line, no prompt
         line = sys.stdin.readline()
         if not line.strip():

@@ -42,7 +42,10 @@ def cli(capsys, *args: str) -> tuple[int, str, str]:
 
 
 def write(path: Path, data) -> Path:
-    path.write_text(data if isinstance(data, str) else json.dumps(data))
+    if isinstance(data, bytes):
+        path.write_bytes(data)
+    else:
+        path.write_text(data if isinstance(data, str) else json.dumps(data))
     return path
 
 
@@ -157,6 +160,9 @@ BAD_LEVEL = {
 
 MALFORMED = [
     ("{not json", [], "not valid JSON"),
+    (b'\xff{"level": "reach-the-star"}', [], "script.json: not UTF-8 text (byte 0xff at position 0)"),
+    ("[" * 100_000, [], "script.json: nested too deeply to read"),
+    ('{"seed": ' + "9" * 5000 + "}", [], "script.json: holds a number too long to read"),
     ({**SCRIPT, "seed": "one"}, [], "seed: must be an integer"),
     ({**SCRIPT, "level": "castle"}, [], "level: must be"),
     (BAD_LEVEL, [], "level.items[0]: box at (0.52, 0.5), 0.06 x 0.06 m is on the robot's start"),
@@ -252,3 +258,24 @@ def test_database_option_states_the_stores_own_default(capsys):
             main([*command, "--help"])
         out = " ".join(capsys.readouterr().out.split())
         assert f"(default ${ENV_URL} or ./{DEFAULT_PATH})" in out, command
+
+
+def test_an_export_never_overwrites_unasked_and_writes_whole_or_not_at_all(tmp_path, capsys, monkeypatch):
+    """sessions/children export --out FILE: an existing file is refused (before the records are
+    read) unless --force; an unwritable place is one line; no temporary file is left behind."""
+    url = f"sqlite:///{tmp_path / 'records.db'}"
+    monkeypatch.setenv("BINDBOT_DATABASE_URL", url)
+    script = write(tmp_path / "script.json", {**SCRIPT, "level": "reach-the-star", "until": "reached"})
+    assert cli(capsys, "play", str(script), "--out", str(tmp_path / "play"))[0] == 0
+    keep = write(tmp_path / "mine.json", "my own notes")
+    for command in (["sessions", "export", "1"], ["children", "export", "C-0042"]):
+        code, out, err = cli(capsys, *command, "--out", str(keep))
+        assert code == 2 and "exists" in err and "--force" in err and out == "", err
+        assert keep.read_text() == "my own notes"
+        code, out, err = cli(capsys, *command, "--out", str(keep), "--force")
+        assert code == 0 and json.loads(keep.read_text())  # replaced, whole
+        keep.write_text("my own notes")
+        for bad in (tmp_path / "mine.json" / "under-a-file.json", Path("/proc/no-such/x.json")):
+            code, _, err = cli(capsys, *command, "--out", str(bad))
+            assert code == 2 and len(err.strip().splitlines()) == 1 and err.startswith("bindbot: error: --out:"), err
+    assert not [p.name for p in tmp_path.iterdir() if p.name.startswith(".mine.json.")]  # no temporary left
