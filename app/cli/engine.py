@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
 
-from app.cli.input import UsageError, check_out_dir, read_json
+from app.cli.input import UsageError, read_json, staged
 from engine.params import WINDOW
 
 
@@ -66,9 +67,9 @@ def _run(args: argparse.Namespace) -> int:
         request = RunRequest.from_args(args)
     except ValueError as error:
         raise UsageError(str(error)) from None
-    check_out_dir(args.out)
-    summary = run_headless(request, progress=sys.stderr.isatty())
-    print(json.dumps(summary))
+    with staged(args.out) as work:
+        summary = run_headless(dataclasses.replace(request, out=work), progress=sys.stderr.isatty())
+    print(json.dumps({**summary, "out": str(args.out)}))
     return 0
 
 

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from app.cli.input import UsageError, check_out_dir
+from app.cli.input import UsageError, check_out_dir, check_scheduler, staged
 from engine.experiments.registry import CHOICES, EPUCK_NAMES, NAMES, min_trials
 
 MAX_TRIALS = 1000
@@ -23,7 +23,7 @@ def register(commands: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", type=Path, required=True, metavar="DIR")
     parser.add_argument("--trials", type=int, default=None, help="noisy trials per condition (default: each experiment's own)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--count", type=int, default=20, help="seeds: how many (0, 1, ...; default 20)")
+    parser.add_argument("--count", type=int, default=None, help="seeds: how many (0, 1, ...; default 20)")
     parser.add_argument("--scheduler", metavar="ADDRESS", help="robustness, seeds: an existing Dask scheduler")
     parser.add_argument("--workers", type=int, metavar="N", help="robustness, seeds: local Dask worker processes (default: one per core)")
     parser.set_defaults(handler=_experiment)
@@ -41,14 +41,17 @@ def _experiment(args: argparse.Namespace) -> int:
                 raise UsageError(f"--trials: {name} needs at least {min_trials(name)} per condition, got {args.trials}")
     if args.seed < 0:
         raise UsageError(f"--seed: must be >= 0, got {args.seed}")
-    check_out_dir(args.out)
+    _check_dask_options(args)
     progress = sys.stderr.isatty()
     if args.name in ("robustness", "seeds"):
+        check_out_dir(args.out)
         return _on_dask(args, progress)
-    if args.name == "all":
-        found = run_all(args.out, args.trials, args.seed, progress)
-    else:
-        _, found, _ = run_to_files(args.name, args.out, args.trials, args.seed, progress)
+    # made aside and moved into --out at the end: a killed run leaves the last complete one
+    with staged(args.out) as work:
+        if args.name == "all":
+            found = run_all(work, args.trials, args.seed, progress)
+        else:
+            _, found, _ = run_to_files(args.name, work, args.trials, args.seed, progress)
     for finding in found:
         controls = "".join(f"; {control}: {v}" for control, v in finding.controls.items())
         print(f"{finding.id}: {finding.verdict.upper() if finding.verdict == 'not reproduced' else finding.verdict}{controls}")
@@ -57,14 +60,27 @@ def _experiment(args: argparse.Namespace) -> int:
     return 0
 
 
+DASK_OPTIONS = {"robustness": ("--scheduler", "--workers"), "seeds": ("--count", "--scheduler", "--workers")}
+
+
+def _check_dask_options(args: argparse.Namespace) -> None:
+    """The options only robustness and seeds take: refused elsewhere, checked before anything."""
+    for option in ("--count", "--scheduler", "--workers"):
+        if getattr(args, option[2:]) is not None and option not in DASK_OPTIONS.get(args.name, ()):
+            takers = " and ".join(name for name, options in DASK_OPTIONS.items() if option in options)
+            raise UsageError(f"{option}: only for {takers}, not {args.name}")
+    if args.workers is not None and not 1 <= args.workers <= 256:
+        raise UsageError(f"--workers: must lie in 1..256, got {args.workers}")
+    if args.count is not None and not 1 <= args.count <= 1000:
+        raise UsageError(f"--count: must lie in 1..1000, got {args.count}")
+    if args.scheduler is not None:
+        check_scheduler(args.scheduler)
+
+
 def _on_dask(args: argparse.Namespace, progress: bool) -> int:
     from engine.experiments import hidden_seeds, robustness
     from engine.sweep import SweepError
 
-    if args.workers is not None and not 1 <= args.workers <= 256:
-        raise UsageError(f"--workers: must lie in 1..256, got {args.workers}")
-    if not 1 <= args.count <= 1000:
-        raise UsageError(f"--count: must lie in 1..1000, got {args.count}")
     try:
         if args.name == "robustness":
             data = robustness.run(args.out, args.trials, args.seed, args.scheduler, args.workers, progress)
@@ -72,7 +88,7 @@ def _on_dask(args: argparse.Namespace, progress: bool) -> int:
                 print(f"{fid}: {row['label']} (held in {row['one_at_a_time_held']} of {row['one_at_a_time']} one at a time, {row['hypercube_held']} of {row['hypercube']} together)")
             print(f"report: {args.out / 'robustness.md'}")
         else:
-            data = hidden_seeds.run(args.out, args.count, args.trials, args.scheduler, args.workers, progress)
+            data = hidden_seeds.run(args.out, args.count or 20, args.trials, args.scheduler, args.workers, progress)
             for fid, row in data["findings"].items():
                 print(f"{fid}: {row['reproduced']} of {row['seeds']} seeds")
             print(f"report: {args.out / 'seeds.md'}")

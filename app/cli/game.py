@@ -14,7 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from app.cli.input import UsageError, add_database_option, check_out_dir, check_out_file, print_json, print_table, read_json, write_file
+from app.cli.input import UsageError, add_database_option, check_out_file, print_json, print_table, read_json, staged, write_file
 
 if TYPE_CHECKING:  # imported where used: each command loads only what it needs
     from game.profiles import Profile
@@ -217,10 +217,7 @@ def _play(args: argparse.Namespace) -> int:
             raise UsageError(f"{args.script}: {error}") from None
     if args.pace is not None and not args.pace > 0:
         raise UsageError(f"--pace: must be > 0, got {args.pace}")
-    check_out_dir(args.out)
-
-    # 2. play, recording each event as it happens
-    store = None if args.no_record else _open_store(args)
+    # 2. play, recording each event as it happens; the files appear in --out when all are made
     level = script.resolved_level
 
     def recorder_for(profile: Profile, source: str, comparison: str | None = None) -> SessionRecorder | None:
@@ -236,30 +233,32 @@ def _play(args: argparse.Namespace) -> int:
             comparison=comparison,
         )
 
-    if profiles is None:
-        recorder = recorder_for(script.resolved_profile, "script")
-        result = run_script(script, recorder=recorder, pace=args.pace)
-        session_id = recorder.session_id if recorder else None
-        path = write_result(args.out, result, {"session_id": session_id})
-        line = {
-            "outcome": result.outcome,
-            "stars": result.score.stars,
-            "collisions": result.collisions,
-            "session_id": session_id,
-        }
-    else:
-        pair = str(uuid.uuid4())
-        recorders: list[Any] = []
+    with staged(args.out) as work:
+        store = None if args.no_record else _open_store(args)
+        if profiles is None:
+            recorder = recorder_for(script.resolved_profile, "script")
+            result = run_script(script, recorder=recorder, pace=args.pace)
+            session_id = recorder.session_id if recorder else None
+            write_result(work, result, {"session_id": session_id})
+            line = {
+                "outcome": result.outcome,
+                "stars": result.score.stars,
+                "collisions": result.collisions,
+                "session_id": session_id,
+            }
+        else:
+            pair = str(uuid.uuid4())
+            recorders: list[Any] = []
 
-        def record_compare(profile: Profile) -> SessionRecorder | None:
-            recorders.append(recorder_for(profile, "compare", pair))
-            return recorders[-1]
+            def record_compare(profile: Profile) -> SessionRecorder | None:
+                recorders.append(recorder_for(profile, "compare", pair))
+                return recorders[-1]
 
-        comparison = compare(script, *profiles, recorder_for=record_compare)
-        ids = [r.session_id if r else None for r in recorders]
-        path = write_comparison(args.out, comparison, {"session_ids": ids})
-        line = {**comparison.summary(), "session_ids": ids}
-    print(json.dumps({**line, "out": str(path.parent)}))
+            comparison = compare(script, *profiles, recorder_for=record_compare)
+            ids = [r.session_id if r else None for r in recorders]
+            write_comparison(work, comparison, {"session_ids": ids})
+            line = {**comparison.summary(), "session_ids": ids}
+    print(json.dumps({**line, "out": str(args.out)}))
     return 0
 
 
@@ -309,35 +308,25 @@ def _replayed(args: argparse.Namespace, session_id: int) -> tuple[dict[str, Any]
 def _sessions_replay(args: argparse.Namespace) -> int:
     from game.summary import write_result
 
-    check_out_dir(args.out)
-    _, result, identical = _replayed(args, args.id)
-    path = write_result(args.out, result, {"session_id": args.id, "replay_identical": identical})
-    print(
-        json.dumps(
-            {
-                "session_id": args.id,
-                "identical": identical,
-                "outcome": result.outcome,
-                "out": str(path.parent),
-            }
-        )
-    )
+    with staged(args.out) as work:
+        _, result, identical = _replayed(args, args.id)
+        write_result(work, result, {"session_id": args.id, "replay_identical": identical})
+    print(json.dumps({"session_id": args.id, "identical": identical, "outcome": result.outcome, "out": str(args.out)}))
     return 0
 
 
 def _sessions_summary(args: argparse.Namespace) -> int:
     from game.summary import session_figure
 
-    check_out_dir(args.out)
-    record, result, identical = _replayed(args, args.id)
-    summary = {
-        **record["session"],
-        "summary": record["summary"] or result.summary(),
-        "replay_identical": identical,
-    }
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    session_figure(args.out / "summary.png", result)
+    with staged(args.out) as work:
+        record, result, identical = _replayed(args, args.id)
+        summary = {
+            **record["session"],
+            "summary": record["summary"] or result.summary(),
+            "replay_identical": identical,
+        }
+        (work / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+        session_figure(work / "summary.png", result)
     print(json.dumps({"session_id": args.id, "identical": identical, "out": str(args.out)}))
     return 0
 
@@ -383,10 +372,9 @@ def _children_progress(args: argparse.Namespace) -> int:
         return 0
     from game.summary import progress_figure
 
-    check_out_dir(args.out)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "progress.json").write_text(json.dumps(progress, indent=1) + "\n")
-    progress_figure(args.out / "progress.png", progress)
+    with staged(args.out) as work:
+        (work / "progress.json").write_text(json.dumps(progress, indent=1) + "\n")
+        progress_figure(work / "progress.png", progress)
     print(json.dumps({"out": str(args.out)}))
     return 0
 

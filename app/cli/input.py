@@ -5,8 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import sys
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -85,6 +88,56 @@ def check_out_dir(out: Path, option: str = "--out") -> Path:
     except OSError as error:
         raise UsageError(f"{option}: cannot write to {out}: {error.strerror or error}") from None
     return out
+
+
+@contextmanager
+def staged(out: Path, option: str = "--out") -> Iterator[Path]:
+    """Where a command makes its results: a hidden folder inside ``out``, whose files are moved
+    into ``out`` only once all of them are made. A killed or failed run leaves ``out`` as it was
+    (the last complete results, or nothing), never a mix of two runs or half a picture; a folder
+    this call created is removed again when the command fails before anything is in it."""
+    created = not out.exists()
+    check_out_dir(out, option)
+    for stale in out.glob(".partial-*"):  # a killed run's (its process is gone)
+        if not _alive(stale.name.split("-")[1]):
+            shutil.rmtree(stale, ignore_errors=True)
+    work = Path(tempfile.mkdtemp(dir=out, prefix=f".partial-{os.getpid()}-"))
+    try:
+        yield work
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        if created:
+            try:
+                out.rmdir()  # only if empty
+            except OSError:
+                pass
+        raise
+    for made in sorted(work.iterdir()):
+        target = out / made.name
+        if made.is_dir() and target.is_dir() and not target.is_symlink():
+            shutil.rmtree(target)
+        os.replace(made, target)
+    work.rmdir()
+
+
+def _alive(pid: str) -> bool:
+    try:
+        os.kill(int(pid), 0)
+    except (ValueError, ProcessLookupError):
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+DASK_SCHEMES = ("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")
+
+
+def check_scheduler(address: str) -> str:
+    """--scheduler: an outside Dask scheduler's address (connecting is the cluster's business)."""
+    if not address.startswith(DASK_SCHEMES) or len(address) <= address.index("//") + 2:
+        raise UsageError(f"--scheduler: a Dask address such as tcp://HOST:PORT, got {address!r}")
+    return address
 
 
 def print_table(rows: list[dict], columns: tuple[str, ...]) -> None:

@@ -147,3 +147,49 @@ def test_bench_prints_the_four_figures():
     figures = json.loads(result.stdout)
     assert set(figures) >= {"field_step_us", "batched_field_steps_per_s", "crossval_suite_s", "closed_loop_realtime_factor"}
     assert all(value > 0 for value in figures.values())
+
+
+def test_a_killed_experiment_leaves_the_last_complete_run_and_the_next_run_tidies_up(tmp_path):
+    """experiment all into a folder that holds an earlier run, SIGKILLed part-way: the folder
+    still holds only the earlier run (nothing of the killed one mixed in); the next run clears
+    the killed run's hidden folder and its files replace the old ones whole."""
+    import signal
+    import time
+
+    out = tmp_path / "results"
+    out.mkdir()
+    for name in ("report.md", "response-time.json", "obstacle.json"):
+        (out / name).write_text("the earlier run")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    child = subprocess.Popen([sys.executable, "-m", "app.cli", "experiment", "all", "--trials", "2", "--out", str(out)],
+                             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while not any(p.is_file() for p in out.glob(".partial-*/*")):  # the killed run made something
+            assert child.poll() is None and time.monotonic() < deadline
+            time.sleep(0.1)
+        child.send_signal(signal.SIGKILL)
+        child.wait(timeout=30)
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    visible = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
+    assert visible == ["obstacle.json", "report.md", "response-time.json"]
+    assert all((out / name).read_text() == "the earlier run" for name in visible)
+
+    result = bindbot("experiment", "response-time", "--trials", "2", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert not list(out.glob(".partial-*"))  # the killed run's hidden folder is gone
+    assert json.loads((out / "response-time.json").read_text())["delays_s"]
+    assert (out / "response-time.png").read_bytes()[:4] == b"\x89PNG" and (out / "report.md").read_text() == "the earlier run"
+
+
+def test_a_refused_command_leaves_no_folder_behind(tmp_path):
+    for args in (["experiment", "seeds", "--count", "0"], ["experiment", "robustness", "--workers", "0"],
+                 ["experiment", "response-time", "--scheduler", "tcp://127.0.0.1:1"],
+                 ["sessions", "replay", "999", "--database", f"sqlite:///{tmp_path / 'r.db'}"],
+                 ["sessions", "summary", "999", "--database", f"sqlite:///{tmp_path / 'r.db'}"]):
+        result = bindbot(*args, "--out", str(tmp_path / "out"))
+        assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, (args, result.stderr)
+        assert not (tmp_path / "out").exists(), args
