@@ -171,8 +171,6 @@ def _open_store(args: argparse.Namespace | None = None) -> Store:
     return Store(getattr(args, "database", None))
 
 
-
-
 # ---------------------------------------------------------------------------------- play
 def _load_profile_arg(value: str, option: str) -> Profile:
     """A built-in profile's name or a profile JSON file."""

@@ -103,6 +103,13 @@ def _serve(args: argparse.Namespace) -> int:
         database_url=args.database, viser_port=viser_port, viser_host=args.viser_host, engine_workers=args.engine_workers,
         secure_cookies=args.secure_cookies, allowed_origins=origins, allowed_hosts=_hosts(args.host, origins),
     )
+    from game.store import Store, StoreUnavailable
+
+    try:  # reachable (and its schema brought up to date) before any banner is printed
+        Store(args.database).close()
+    except StoreUnavailable as error:
+        print(f"bindbot: error: {error}", file=sys.stderr)
+        return 1
     app = create_app(settings)
     shown = "localhost" if args.host in ("127.0.0.1", "::1") else args.host
     viser_shown = "localhost" if args.viser_host in ("127.0.0.1", "::1") else args.viser_host

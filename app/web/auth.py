@@ -64,6 +64,8 @@ def create_therapist(store: Store, username: str, password: str, *, replace: boo
     check_username(username)
     check_password(password)
     if not store.set_password_hash(username, _hasher.hash(password), replace=replace):
+        if replace:
+            raise AccountError(f"no therapist {username!r} (to create the account, leave out --reset-password)")
         raise AccountError(f"therapist {username!r} exists already (use --reset-password to set a new password)")
 
 

@@ -93,10 +93,13 @@ class Store:
 
     def set_password_hash(self, username: str, digest: str, *, replace: bool = False) -> bool:
         """Create the account with this hash, or (``replace``) set it on an existing one.
-        Returns False when the account exists with a password and ``replace`` is not set."""
+        Returns False, changing nothing, when the account exists with a password and ``replace``
+        is not set, or ``replace`` is set and there is no such account."""
         with self.transaction() as db:
             therapist = repository.find_therapist(db, username)
             if therapist is None:
+                if replace:
+                    return False
                 db.add(Therapist(username=username, password_hash=digest))
             elif therapist.password_hash and not replace:
                 return False

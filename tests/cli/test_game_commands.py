@@ -279,3 +279,9 @@ def test_an_export_never_overwrites_unasked_and_writes_whole_or_not_at_all(tmp_p
             code, _, err = cli(capsys, *command, "--out", str(bad))
             assert code == 2 and len(err.strip().splitlines()) == 1 and err.startswith("bindbot: error: --out:"), err
     assert not [p.name for p in tmp_path.iterdir() if p.name.startswith(".mine.json.")]  # no temporary left
+
+
+def test_serve_with_an_unusable_database_is_one_line_before_any_banner(tmp_path):
+    result = bindbot("serve", "--port", "0", "--viser-port", "0", "--database", "nosuch://x", url="sqlite://")
+    assert result.returncode == 1 and result.stdout == "", result.stdout
+    assert result.stderr.strip().splitlines() == ["bindbot: error: cannot open the database nosuch://x: Can't load plugin: sqlalchemy.dialects:nosuch"]

@@ -237,6 +237,9 @@ def test_therapist_create_command(tmp_path, capsys):
     assert main(["therapist", "create", "dana", "--password-file", str(secret), "--database", url]) == 0
     assert main(["therapist", "create", "dana", "--password-file", str(secret), "--database", url]) == 2
     assert "exists already" in capsys.readouterr().err
+    # a reset names an account that exists: it never creates one
+    assert main(["therapist", "create", "nobody", "--reset-password", "--password-file", str(secret), "--database", url]) == 2
+    assert "no therapist 'nobody'" in capsys.readouterr().err
     short = tmp_path / "short"
     short.write_text("short\n")
     assert main(["therapist", "create", "eve", "--password-file", str(short), "--database", url]) == 2
@@ -244,6 +247,7 @@ def test_therapist_create_command(tmp_path, capsys):
     with TestClient(app) as client:
         assert client.post("/api/login", json={"username": "dana", "password": "a long enough password"}).status_code == 200
         assert client.post("/api/login", json={"username": "eve", "password": "short"}).status_code == 401
+        assert client.post("/api/login", json={"username": "nobody", "password": "a long enough password"}).status_code == 401
     from game.store import Store
     from sqlalchemy import select
     from game.store.models import Therapist
