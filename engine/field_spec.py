@@ -25,9 +25,16 @@ from engine.field import Field
 from engine.kernels import GaussKernel, MexicanHatKernel, interaction_matrix
 from engine.input_errors import describe
 from engine.output import OutputFunction
+from engine.progress import Progress
 
 MAX_SIZE = 10_000
-MAX_STEPS = 10_000_000
+MAX_STEPS = 10_000_000  # a spec's steps over all its phases
+# What a list of specs may ask for in all: their interaction matrices are dense (size x size
+# float64: 10,000 cells are 0.8 GB), and the work is cells x steps. One field of the largest
+# size fits; sixteen of them (13 GB) would take the machine down.
+MAX_TOTAL_WEIGHTS = MAX_SIZE**2  # the sum of size**2 over the specs
+MAX_TOTAL_CELL_STEPS = 20_000_000_000  # the sum of size x steps (minutes of batched work)
+PROGRESS_CHUNK = 10_000  # steps between progress updates
 
 Finite = Annotated[float, PydanticField(allow_inf_nan=False)]
 Positive = Annotated[float, PydanticField(gt=0, allow_inf_nan=False)]
@@ -105,9 +112,15 @@ class FieldSpec(_Strict):
         for i, stimulus in enumerate(self.stimuli):
             if not 1 <= stimulus.position <= self.size:
                 raise ValueError(
-                    f"stimuli.{i}.position: must lie in 1..size ({self.size}), got {stimulus.position}"
+                    f"stimuli[{i}].position: must lie in 1..size ({self.size}), got {stimulus.position}"
                 )
+        if self.total_steps > MAX_STEPS:
+            raise ValueError(f"phases: at most {MAX_STEPS:,} steps in all, got {self.total_steps:,}")
         return self
+
+    @property
+    def total_steps(self) -> int:
+        return sum(phase.steps for phase in self.phases)
 
 
 # the discriminator values of the spec's tagged unions (output and kernel types)
@@ -123,8 +136,16 @@ def parse_specs(data: Any) -> tuple[list[FieldSpec], bool]:
     if isinstance(data, list):
         if not data:
             raise SpecError("spec: the list of specs is empty")
-        return [_parse_one(item, f"[{i}]") for i, item in enumerate(data)], True
-    return [_parse_one(data, "")], False
+        specs = [_parse_one(item, f"[{i}]") for i, item in enumerate(data)]
+    else:
+        specs = [_parse_one(data, "")]
+    weights = sum(spec.size**2 for spec in specs)
+    if weights > MAX_TOTAL_WEIGHTS:
+        raise SpecError(f"spec: the fields' sizes squared add up to {weights:,}; at most {MAX_TOTAL_WEIGHTS:,} in all (one field of {MAX_SIZE:,} cells, or several smaller)")
+    work = sum(spec.size * spec.total_steps for spec in specs)
+    if work > MAX_TOTAL_CELL_STEPS:
+        raise SpecError(f"spec: size x steps adds up to {work:,}; at most {MAX_TOTAL_CELL_STEPS:,} in all")
+    return specs, isinstance(data, list)
 
 
 def _parse_one(data: Any, prefix: str) -> FieldSpec:
@@ -165,24 +186,40 @@ def spec_output(spec: FieldSpec) -> OutputFunction:
     return OutputFunction("heaviside")
 
 
-def run_specs(specs: list[FieldSpec]) -> list[dict[str, list[list[float]]]]:
-    """Run every spec; compatible specs are stepped together as one batch. Order is kept."""
+def _groups(specs: list[FieldSpec]) -> dict[tuple, list[int]]:
+    """The specs that can step together: the same size, output function, phases and
+    noise-free dynamics (a noisy spec keeps its own random stream)."""
     groups: dict[tuple, list[int]] = defaultdict(list)
     for index, spec in enumerate(specs):
         if spec.noise > 0:
-            key: tuple = ("noisy", index)  # each noisy spec keeps its own random stream
+            key: tuple = ("noisy", index)
         else:
             key = (spec.size, spec.circular, spec_output(spec), tuple((p.steps, p.stimuli) for p in spec.phases))
         groups[key].append(index)
+    return groups
+
+
+def total_steps(specs: list[FieldSpec]) -> int:
+    """The steps ``run_specs`` counts in its progress: each batch's once."""
+    return sum(specs[members[0]].total_steps for members in _groups(specs).values())
+
+
+def run_specs(specs: list[FieldSpec], progress: Progress | None = None) -> list[dict[str, list[list[float]]]]:
+    """Run every spec; compatible specs are stepped together as one batch. Order is kept.
+    ``progress`` counts the steps done (``total_steps``). SpecError when a field's activation
+    is no longer finite (inputs that are finite but huge)."""
     results: list[dict[str, list[list[float]]]] = [{}] * len(specs)
-    for members in groups.values():
+    for members in _groups(specs).values():
         batch = [specs[i] for i in members]
-        for i, profiles in zip(members, _run_batch(batch)):
-            results[i] = {"profiles": profiles}
+        for i, profiles in zip(members, _run_batch(batch, progress)):
+            if not np.isfinite(profiles).all():
+                where = "" if len(specs) == 1 else f"[{i}]"
+                raise SpecError(f"spec{where}: the field's activation is no longer finite (it overflowed); use smaller amplitudes, h or noise")
+            results[i] = {"profiles": profiles.tolist()}
     return results
 
 
-def _run_batch(batch: list[FieldSpec]) -> list[list[list[float]]]:
+def _run_batch(batch: list[FieldSpec], progress: Progress | None) -> list[np.ndarray]:
     first = batch[0]
     field = Field(
         np.stack([spec_weights(spec) for spec in batch]),
@@ -196,8 +233,15 @@ def _run_batch(batch: list[FieldSpec]) -> list[list[list[float]]]:
     )
     stimuli = np.stack([stimulus_profile(spec) for spec in batch])
     profiles: list[list[np.ndarray]] = [[] for _ in batch]
-    for phase in first.phases:
-        field.run(phase.steps, stimuli if phase.stimuli else None)
-        for row, u in zip(profiles, field.u):
-            row.append(u.copy())
-    return [[u.tolist() for u in row] for row in profiles]
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported, not warned about
+        for phase in first.phases:
+            left = phase.steps
+            while left > 0:  # in chunks, for the progress; the same steps as one run
+                chunk = min(left, PROGRESS_CHUNK)
+                field.run(chunk, stimuli if phase.stimuli else None)
+                left -= chunk
+                if progress is not None:
+                    progress.update(chunk)
+            for row, u in zip(profiles, field.u):
+                row.append(u.copy())
+    return [np.array(row) for row in profiles]

@@ -47,15 +47,21 @@ def register(commands: argparse._SubParsersAction) -> None:
 
 
 def _field_run(args: argparse.Namespace) -> int:
-    from engine.field_spec import SpecError, parse_specs, run_specs
+    from engine.field_spec import SpecError, parse_specs, run_specs, total_steps
+    from engine.progress import progress_bar
 
     data = read_json(args.spec)
+    bar = None
     try:
         specs, is_list = parse_specs(data)
+        bar = progress_bar(total_steps(specs), sys.stderr.isatty(), "field run", unit="step")
+        results = run_specs(specs, bar)
     except SpecError as error:
         raise UsageError(f"{args.spec}: {error}") from None
-    results = run_specs(specs)
-    json.dump(results if is_list else results[0], sys.stdout)
+    finally:
+        if bar is not None:
+            bar.close()
+    json.dump(results if is_list else results[0], sys.stdout, allow_nan=False)
     sys.stdout.write("\n")
     return 0
 

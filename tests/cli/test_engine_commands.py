@@ -58,7 +58,9 @@ def test_field_run_one_spec_and_a_list(tmp_path):
         ({"kernel": {"type": "gauss", "sigma": 0, "amplitude": 8}}, "spec.kernel.sigma"),
         ({"kernel": {"type": "donut"}}, "spec.kernel"),
         ({"output": {"type": "sigmoid", "beta": -2}}, "spec.output.beta"),
-        ({"stimuli": [{"position": 150, "sigma": 5, "amplitude": 1}]}, "spec.stimuli.0.position"),
+        ({"stimuli": [{"position": 150, "sigma": 5, "amplitude": 1}]}, "spec.stimuli[0].position"),
+        ({"phases": [{"steps": 6_000_000}, {"steps": 6_000_000}]}, "spec.phases: at most 10,000,000 steps in all"),
+        ({"stimuli": [{"position": 50, "sigma": 5, "amplitude": 1e308}], "h": 1e308}, "activation is no longer finite"),
         ({"phases": []}, "spec.phases"),
         ({"phases": [{"steps": -5}]}, "spec.phases[0].steps"),
         ({"dt": 50}, "spec.dt"),
@@ -76,6 +78,14 @@ def test_bad_spec_gets_one_line_naming_the_field(tmp_path, change, named):
     assert len(lines) == 1, result.stderr
     assert named in lines[0]
     assert "Traceback" not in result.stderr
+
+
+def test_a_list_too_large_in_all_is_refused_before_it_runs(tmp_path):
+    """Each spec may be the largest, but not sixteen of them (dense 0.8 GB matrices each)."""
+    path = tmp_path / "big.json"
+    path.write_text(json.dumps([{**SPEC, "size": 10_000, "stimuli": []}] * 2))
+    result = bindbot("field", "run", str(path))
+    assert result.returncode == 2 and "sizes squared add up to 200,000,000" in result.stderr and result.stdout == ""
 
 
 def test_bad_spec_in_a_list_names_its_index(tmp_path):
