@@ -111,7 +111,7 @@ def describe_errors(errors: list[Any] | tuple[Any, ...], root: str = "", tags: C
     return f"{where}: {message}" if where else message
 
 
-_CLASS_WORDS = {"a-z": "letters", "A-Z": "letters", "A-Za-z": "letters", "a-zA-Z": "letters", "0-9": "digits"}
+_CLASS_WORDS = {"a-z": "lowercase letters", "A-Z": "capital letters", "A-Za-z": "letters", "a-zA-Z": "letters", "0-9": "digits"}
 _SIMPLE_PATTERN = re.compile(r"^\^\[([^\]]+)\]\[([^\]]+)\]\{(\d+),(\d+)\}\$$")
 
 

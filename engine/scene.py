@@ -80,12 +80,25 @@ class Scene:
 
 ARENA_MARGIN_M = 0.3  # free floor around the start, target and obstacles of a scene built around them
 ROBOT_RADIUS_M = EPuckParams().body_radius  # a scene built around a start keeps it clear of obstacles
+SCENE_REACH_M = 5.0  # the game's largest arena is 5 m across
+MAX_SCENE_OBSTACLES = 30  # as a game level
 
 
 def scene_around(start: Start, target: Target, boxes: tuple[Box, ...] = ()) -> Scene:
     """A scene whose arena is the bounding box of the start, the target and the obstacles plus
     ``ARENA_MARGIN_M``; ValueError (naming the obstacle) if the robot would start inside an
-    obstacle or the target sit in one. What ``bindbot run`` and a sweep's ``scene`` build."""
+    obstacle or the target sit in one. What ``bindbot run`` and a sweep's ``scene`` build.
+
+    The game's level rules, for a scene no level file describes: everything within
+    ``SCENE_REACH_M`` of the origin, the target off the robot's start, at most
+    ``MAX_SCENE_OBSTACLES`` obstacles."""
+    for name, x, y in (("start", start.x, start.y), ("target", target.x, target.y), *((f"obstacle #{i + 1}", b.x, b.y) for i, b in enumerate(boxes))):
+        if not (abs(x) <= SCENE_REACH_M and abs(y) <= SCENE_REACH_M):
+            raise ValueError(f"{name}: ({x:g}, {y:g}) is more than {SCENE_REACH_M:g} m from the origin")
+    if math.hypot(target.x - start.x, target.y - start.y) <= ROBOT_RADIUS_M + target.radius:
+        raise ValueError(f"target: ({target.x:g}, {target.y:g}) is on the robot's start ({start.x:g}, {start.y:g})")
+    if len(boxes) > MAX_SCENE_OBSTACLES:
+        raise ValueError(f"obstacle: at most {MAX_SCENE_OBSTACLES}, got {len(boxes)}")
     xs = [start.x, target.x, *(b.x - b.width / 2 for b in boxes), *(b.x + b.width / 2 for b in boxes)]
     ys = [start.y, target.y, *(b.y - b.height / 2 for b in boxes), *(b.y + b.height / 2 for b in boxes)]
     bounds = (min(xs) - ARENA_MARGIN_M, min(ys) - ARENA_MARGIN_M, max(xs) + ARENA_MARGIN_M, max(ys) + ARENA_MARGIN_M)

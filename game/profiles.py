@@ -75,6 +75,8 @@ def _expand_noise(value: Any) -> Any:
         return {}
     if value == "off":
         return {name: 0.0 for name in Noise.model_fields}
+    if not isinstance(value, (dict, Noise)):
+        raise ValueError(f'must be "on", "off" or an object of noise settings ({", ".join(Noise.model_fields)})')
     return value
 
 

@@ -39,13 +39,18 @@ def register(commands: argparse._SubParsersAction) -> None:
     if bench is not None:
         original = bench.get_default("handler")
         bench.add_argument("--server", action="store_true", help="benchmark the web server: N live sessions, one WebSocket client each")
-        bench.add_argument("--sessions", default="10", metavar="N[,N...]", help="live sessions for --server (default 10); several (100,200,300) run each in both modes")
-        bench.add_argument("--seconds", type=float, default=10.0, metavar="S", help="how long --server measures (default 10)")
+        bench.add_argument("--sessions", default=None, metavar="N[,N...]", help="live sessions for --server (default 10); several (100,200,300) run each in both modes")
+        bench.add_argument("--seconds", type=float, default=None, metavar="S", help="how long --server measures (default 10)")
         bench.add_argument("--engine-workers", type=int, default=None, metavar="W", help="--server with one N: the server's engine workers (default one per core; 0: single process)")
         bench.add_argument("--flood", type=int, default=None, metavar="N", help="--server: also measure N sessions with one client flooding another session")
 
         def handler(args: argparse.Namespace) -> int:
-            return _bench_server(args) if args.server else original(args)
+            if args.server:
+                return _bench_server(args)
+            for option in ("sessions", "seconds", "engine_workers", "flood"):
+                if getattr(args, option) is not None:
+                    raise UsageError(f"--{option.replace('_', '-')}: only with --server")
+            return original(args)
 
         bench.set_defaults(handler=handler)
 
@@ -61,12 +66,19 @@ def _check_free(host: str, port: int, option: str) -> None:
     then uvicorn's own error)."""
     import socket
 
+    import errno
+
+    host_option = "--viser-host" if option == "--viser-port" else "--host"
     with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as probe:
         probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             probe.bind((host, port))
+        except socket.gaierror:
+            raise UsageError(f"{host_option}: {host!r} is not an address or a name this machine knows") from None
         except OSError as error:
-            raise UsageError(f"{option}: cannot listen on {host}:{port} ({error.strerror or error}); is another server running there? choose another port") from None
+            if error.errno == errno.EADDRINUSE:
+                raise UsageError(f"{option}: cannot listen on {host}:{port} ({error.strerror}); is another server running there? choose another port") from None
+            raise UsageError(f"{host_option}: cannot listen on {host} ({error.strerror or error}); give an address of this machine, such as 127.0.0.1") from None
 
 
 LOOPBACK = ("127.0.0.1", "localhost", "::1", "[::1]")
@@ -164,21 +176,22 @@ def _bench_server(args: argparse.Namespace) -> int:
     from app.web.bench import compare_modes, run_server_bench, table
 
     try:
-        counts = [int(part) for part in str(args.sessions).split(",") if part.strip()]
+        counts = [int(part) for part in str(args.sessions or "10").split(",") if part.strip()]
     except ValueError:
         raise UsageError(f"--sessions: whole numbers separated by commas, got {args.sessions!r}") from None
     if not counts or not all(1 <= n <= 1000 for n in counts):
         raise UsageError(f"--sessions: each must lie in 1..1000 (got {args.sessions})")
-    if not 1.0 <= args.seconds <= 600.0:
-        raise UsageError(f"--seconds: must lie in 1..600 (got {args.seconds:g})")
+    seconds = 10.0 if args.seconds is None else args.seconds
+    if not 1.0 <= seconds <= 600.0:
+        raise UsageError(f"--seconds: must lie in 1..600 (got {seconds:g})")
     if args.engine_workers is not None and not 0 <= args.engine_workers <= 64:
         raise UsageError(f"--engine-workers: must lie in 0..64, got {args.engine_workers}")
     if args.flood is not None and not 1 <= args.flood <= 1000:
         raise UsageError(f"--flood: must lie in 1..1000 (got {args.flood})")
     if len(counts) == 1 and args.flood is None:
-        print(json.dumps(run_server_bench(counts[0], seconds=args.seconds, engine_workers=args.engine_workers), indent=1))
+        print(json.dumps(run_server_bench(counts[0], seconds=seconds, engine_workers=args.engine_workers), indent=1))
         return 0
-    rows = compare_modes(counts, seconds=args.seconds, flood_at=args.flood)
+    rows = compare_modes(counts, seconds=seconds, flood_at=args.flood)
     print(json.dumps(rows, indent=1))
     print(table(rows), file=sys.stderr)
     return 0

@@ -141,6 +141,10 @@ def test_run_avoids_obstacle_without_delay_and_bumps_with_proprio_delay(tmp_path
         (["--target", "0.5"], "--target"),
         (["--target", "0.5", "0.5", "--duration", "0"], "--duration"),
         (["--target", "0.5", "0.5", "--seed", "-1"], "--seed"),
+        (["--target", "0", "0"], "--target: (0, 0) is on the robot's start"),
+        (["--target", "1e300", "0"], "--target: (1e+300, 0) is more than 5 m from the origin"),
+        (["--target", "0.5", "0", "--start", "7", "0", "0"], "--start: (7, 0) is more than 5 m"),
+        (["--target", "0.5", "0", *["--obstacle", "0.3", "0.3", "0.05", "0.05"] * 31], "--obstacle: at most 30, got 31"),
     ],
 )
 def test_run_bad_arguments(tmp_path, args, named):
@@ -149,6 +153,18 @@ def test_run_bad_arguments(tmp_path, args, named):
     assert result.returncode == 2
     assert named in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_options_that_do_not_apply_are_refused():
+    for args, named in ((["bench", "--sessions", "5"], "--sessions: only with --server"),
+                        (["experiment", "response-time", "--count", "5", "--out", "x"], "--count: only for seeds")):
+        result = bindbot(*args)
+        assert result.returncode == 2 and named in result.stderr, result.stderr
+
+
+def test_serve_names_a_bad_host_not_the_port():
+    result = bindbot("serve", "--host", "999.1.1.1", "--port", "18111", "--viser-port", "0")
+    assert result.returncode == 2 and result.stderr.startswith("bindbot: error: --host: '999.1.1.1'"), result.stderr
 
 
 def test_bench_prints_the_four_figures():
