@@ -29,6 +29,7 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import ConfigDict, Field, model_validator
 
 from engine.input_errors import shown
+from engine.progress import Progress
 from game.commands import TimedCommand
 from game.levels import BUILTIN_ORDER, Layout, LayoutError, Level, builtin_level
 from game.profiles import Profile, ProfileRef, resolve_profile
@@ -130,13 +131,17 @@ def run_script(
     recorder: Recorder | None = None,
     pace: float | None = None,
     profile: Profile | None = None,
+    progress: Progress | None = None,
 ) -> PlayResult:
-    """Play the script to its end condition; ``profile`` overrides the script's (comparison)."""
+    """Play the script to its end condition; ``profile`` overrides the script's (comparison).
+    ``progress`` counts simulated steps (``expected_steps`` is what to expect at most)."""
     session = PlaySession(script.resolved_level, profile or script.resolved_profile, script.seed, recorder)
     actions = [(step_of(action.t, session.dt), action.command()) for action in script.timeline]
     pacer = Pacer(pace) if pace is not None else None
     next_action = 0
     while True:
+        if progress is not None:
+            progress.update(1)
         while next_action < len(actions) and actions[next_action][0] <= session.steps:
             session.apply(actions[next_action][1])
             next_action += 1
@@ -149,3 +154,11 @@ def run_script(
             pacer.wait(session.t)
     session.close()
     return session.result()
+
+
+def expected_steps(script: Script) -> int:
+    """About how many steps ``run_script`` takes at most: to the last action, then one attempt
+    (the bar's total; a run that reaches its goal stops short of it)."""
+    level = script.resolved_level
+    last = max((action.t for action in script.timeline), default=0.0)
+    return step_of(last + level.time_limit_s, script.resolved_profile.sim_config(level.time_limit_s).dt) + 1

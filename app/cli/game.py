@@ -192,7 +192,8 @@ def _load_profile_arg(value: str, option: str) -> Profile:
 
 def _play(args: argparse.Namespace) -> int:
     from game.compare import check_comparable, compare
-    from game.script import ChildRef, parse_script, run_script
+    from engine.progress import progress_bar
+    from game.script import ChildRef, expected_steps, parse_script, run_script
     from game.summary import write_comparison, write_result
     from game.validation import GameError, validate
 
@@ -235,7 +236,11 @@ def _play(args: argparse.Namespace) -> int:
         store = None if args.no_record else _open_store(args)
         if profiles is None:
             recorder = recorder_for(script.resolved_profile, "script")
-            result = run_script(script, recorder=recorder, pace=args.pace)
+            bar = progress_bar(expected_steps(script), sys.stderr.isatty(), "playing", unit="step")
+            try:
+                result = run_script(script, recorder=recorder, pace=args.pace, progress=bar)
+            finally:
+                bar.close()
             session_id = recorder.session_id if recorder else None
             write_result(work, result, {"session_id": session_id})
             line = {
