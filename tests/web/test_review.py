@@ -24,15 +24,16 @@ from support import PASSWORD, add_therapist, ask, login, live_server
 
 
 # ------------------------------------------------------------------ 1. the viser console's access
-def test_serve_binds_the_console_to_localhost_unless_viser_host_is_given(monkeypatch):
-    import uvicorn
+def test_serve_binds_the_console_to_localhost_unless_viser_host_is_given(monkeypatch, tmp_path):
+    from types import SimpleNamespace
 
     import app.web.main
     from app.cli.main import main
 
     seen = []
+    monkeypatch.chdir(tmp_path)  # serve opens its default database (./data/bindbot.db) first
     monkeypatch.setattr(app.web.main, "create_app", lambda settings: seen.append(settings) or object())
-    monkeypatch.setattr(uvicorn, "run", lambda *a, **k: None)
+    monkeypatch.setattr(app.web.main, "server", lambda *a: SimpleNamespace(run=lambda: None))
     assert main(["serve", "--host", "0.0.0.0"]) == 0
     assert seen[-1].viser_host == "127.0.0.1"
     assert main(["serve", "--host", "0.0.0.0", "--viser-host", "0.0.0.0"]) == 0

@@ -7,6 +7,7 @@ import json
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Response, status
+from fastapi import Path as FastPath
 from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -16,6 +17,7 @@ from app.web.live import Refused
 from game.script import CODE_PATTERN, Nickname  # one rule for child codes and nicknames, on the command line and here
 
 router = APIRouter(prefix="/api/children", tags=["children"])
+ChildCode = Annotated[str, FastPath(pattern=CODE_PATTERN, description="the child's code")]  # a 5,000-character one is a 422, not a 10 KB 404
 
 
 class ChildBody(BaseModel):
@@ -40,17 +42,17 @@ def add_child(body: ChildBody, records: Records) -> dict[str, Any]:
 
 
 @router.get("/{code}")
-def get_child(code: str, records: Records) -> dict[str, Any]:
+def get_child(code: ChildCode, records: Records) -> dict[str, Any]:
     return records.get_child(code)
 
 
 @router.patch("/{code}")
-def rename_child(code: str, body: NicknameBody, records: Records) -> dict[str, Any]:
+def rename_child(code: ChildCode, body: NicknameBody, records: Records) -> dict[str, Any]:
     return records.rename_child(code, body.nickname)
 
 
 @router.delete("/{code}")
-def delete_child(code: str, records: Records, live: Live) -> dict[str, Any]:
+def delete_child(code: ChildCode, records: Records, live: Live) -> dict[str, Any]:
     """Delete the child with every session and event of theirs (a family may ask for this).
     Refused (409) while one of the child's sessions is live: end it first."""
     records.check_child(code)  # someone else's child stays a 404
@@ -61,7 +63,7 @@ def delete_child(code: str, records: Records, live: Live) -> dict[str, Any]:
 
 
 @router.get("/{code}/export")
-def export_child(code: str, records: Records) -> Response:
+def export_child(code: ChildCode, records: Records) -> Response:
     return Response(
         json.dumps(records.export_child(code), indent=1),
         media_type="application/json",
@@ -70,11 +72,11 @@ def export_child(code: str, records: Records) -> Response:
 
 
 @router.get("/{code}/progress")
-def progress(code: str, records: Records) -> dict[str, Any]:
+def progress(code: ChildCode, records: Records) -> dict[str, Any]:
     return records.progress(code)
 
 
 @router.get("/{code}/progress.png", response_class=Response)
-async def progress_picture(code: str, records: Records, user: User, pool: JobsDep) -> Response:
+async def progress_picture(code: ChildCode, records: Records, user: User, pool: JobsDep) -> Response:
     data = await run_in_threadpool(records.progress, code)
     return Response(await pool.run(user, jobs.progress_png, data), media_type="image/png")

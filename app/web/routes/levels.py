@@ -5,11 +5,14 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, status
+from fastapi import Path as FastPath
 
 from app.web.deps import Records
 from game.levels import BUILTIN_ORDER, builtin_levels, parse_level
+from game.profiles import NAME_PATTERN  # levels' names follow the same rule
 from game.validation import GameError
 
+StoredName = Annotated[str, FastPath(pattern=NAME_PATTERN, description="a built-in's name or one of yours")]
 router = APIRouter(prefix="/api/levels", tags=["levels"])
 
 
@@ -33,7 +36,7 @@ def save_level(records: Records, level: Annotated[dict[str, Any], Body()]) -> di
 
 
 @router.get("/{name}")
-def get_level(name: str, records: Records) -> dict[str, Any]:
+def get_level(name: StoredName, records: Records) -> dict[str, Any]:
     levels = builtin_levels()
     if name in levels:
         return levels[name].to_json()

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated, Any
 
 from fastapi import APIRouter, status
+from fastapi import Path as FastPath
 
 from app.web.deps import Records
-from game.profiles import BUILTIN_NAMES, BUILTIN_PROFILES, Profile
+from game.profiles import BUILTIN_NAMES, BUILTIN_PROFILES, NAME_PATTERN, Profile
 from game.validation import GameError
 
+StoredName = Annotated[str, FastPath(pattern=NAME_PATTERN, description="a built-in's name or one of yours")]
 router = APIRouter(prefix="/api/profiles", tags=["profiles"])
 
 
@@ -31,7 +33,7 @@ def save_profile(profile: Profile, records: Records) -> dict[str, Any]:
 
 
 @router.get("/{name}")
-def get_profile(name: str, records: Records) -> dict[str, Any]:
+def get_profile(name: StoredName, records: Records) -> dict[str, Any]:
     if name in BUILTIN_PROFILES:
         return BUILTIN_PROFILES[name].model_dump(mode="json")
     return records.load_profile(name).model_dump(mode="json")
