@@ -15,7 +15,7 @@ from game.profiles import builtin_profile
 def level_scenario(name: str) -> Scenario:
     levels = builtin_levels()
     if name not in levels:
-        raise SweepError(f"sweep.scenario.level: unknown level {name!r} (built-ins: {', '.join(levels)})")
+        raise SweepError(f"unknown level {name!r} (built-ins: {', '.join(levels)})")  # the caller names the field
     level = levels[name]
     config = replace(builtin_profile("typical").sim_config(level.time_limit_s), stop_at_target=True)
     return Scenario(f"the game level '{name}' ({level.title})", Layout(level).scene(), config)

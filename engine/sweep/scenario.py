@@ -2,11 +2,13 @@
 
 The engine knows the paper's layouts and free scenes; a game level is resolved by whoever
 knows the game (the command line passes ``game.sweeps.level_scenario``), so the engine imports
-nothing from the game.
+nothing from the game. A resolver raises SweepError with what is wrong with the level; the error's
+path (``FILE.scenario.level``) is put in front here.
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -35,10 +37,13 @@ def resolve(spec: SweepSpec, level_resolver: LevelResolver | None = None) -> Sce
         scenario = _experiment(s)
     elif isinstance(s, LevelScenario):
         if level_resolver is None:
-            raise SweepError("sweep.scenario.level: game levels need the game (run the sweep through bindbot)")
-        scenario = level_resolver(s.level)
+            raise SweepError(f"{spec.at('scenario.level')}: game levels need the game (run the sweep through bindbot)")
+        try:
+            scenario = level_resolver(s.level)
+        except SweepError as error:
+            raise SweepError(f"{spec.at('scenario.level')}: {error}") from None
     else:
-        scenario = _scene(s)
+        scenario = _scene(s, spec)
     if spec.duration_s is not None:
         scenario = replace(scenario, config=replace(scenario.config, duration_s=spec.duration_s))
     return scenario
@@ -59,10 +64,21 @@ def _experiment(s: ExperimentScenario) -> Scenario:
     )
 
 
-def _scene(s: SceneScenario) -> Scenario:
+_OBSTACLE_NUMBER = re.compile(r"^obstacle #(\d+): ")
+
+
+def _scene(s: SceneScenario, spec: SweepSpec) -> Scenario:
     d = s.scene
     try:
         scene = scene_around(Start(*d.start), Target(*d.target), tuple(Box(*o) for o in d.obstacles))
     except ValueError as error:
-        raise SweepError(f"sweep.scenario.scene.{error}") from None
+        # scene_around counts from 1 ("obstacle #2: overlaps the start"); the file's path is obstacles[1]
+        message = str(error)
+        numbered = _OBSTACLE_NUMBER.match(message)
+        if numbered:
+            where = f"scenario.scene.obstacles[{int(numbered.group(1)) - 1}]"
+            message = message[numbered.end():]
+        else:
+            where = "scenario.scene"
+        raise SweepError(f"{spec.at(where)}: {message}") from None
     return Scenario("a scene of its own (start, target, obstacles)", scene, SimConfig(duration_s=SCENE_TIME_LIMIT_S))

@@ -18,7 +18,9 @@ many seeds per cell.
 * optional: ``duration_s`` (each trial's time limit; the scenario's own otherwise),
   ``trials_per_task`` (how many of a cell's trials one Dask task runs).
 
-A bad file is a :class:`SweepError` whose message is one line naming the field.
+A bad file is a :class:`SweepError` whose message is one line naming the field, by its exact
+path from the file's name (``fig8.json.grid.cues.nonsense``, ``fig8.json.scenario.scene.obstacles[0]``):
+``parse_sweep(data, root)`` keeps the root (``spec.source``) for the errors found later too.
 """
 
 from __future__ import annotations
@@ -27,13 +29,14 @@ import hashlib
 import itertools
 import json
 import math
+import re
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, PrivateAttr, Tag, ValidationError, field_validator, model_validator
 
 from engine.config_paths import numeric_paths, with_value
-from engine.input_errors import describe
+from engine.input_errors import describe_errors, shown
 from engine.params import TIMING
 
 MAX_CELLS = 10_000
@@ -67,18 +70,21 @@ class LevelScenario(_Strict):
     level: Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9-]{0,39}$")]
 
 
+def _positive_size(obstacle: list[float]) -> list[float]:
+    # on each obstacle, so the error's path is the obstacle's own: scene.obstacles[2]
+    _, _, width, height = obstacle
+    if not (0.0 < width <= 2.0 and 0.0 < height <= 2.0):
+        raise ValueError(f"width and height must lie in (0, 2] m, got {width} x {height}")
+    return obstacle
+
+
+Obstacle = Annotated[list[Finite], Field(min_length=4, max_length=4), AfterValidator(_positive_size)]
+
+
 class SceneDescription(_Strict):
     start: Annotated[list[Finite], Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
     target: Annotated[list[Finite], Field(min_length=2, max_length=2)]
-    obstacles: Annotated[list[Annotated[list[Finite], Field(min_length=4, max_length=4)]], Field(max_length=30)] = []
-
-    @field_validator("obstacles")
-    @classmethod
-    def _positive_sizes(cls, obstacles: list[list[float]]) -> list[list[float]]:
-        for i, (_, _, width, height) in enumerate(obstacles):
-            if not (0.0 < width <= 2.0 and 0.0 < height <= 2.0):
-                raise ValueError(f"obstacles[{i}]: width and height must lie in (0, 2] m, got {width} x {height}")
-        return obstacles
+    obstacles: Annotated[list[Obstacle], Field(max_length=30)] = []
 
 
 class SceneScenario(_Strict):
@@ -111,6 +117,7 @@ GridValues = Annotated[list[Finite], Field(min_length=1, max_length=1000)] | Val
 
 class SweepSpec(_Strict):
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    _source: str = PrivateAttr("sweep")  # what errors found after parsing are rooted at
 
     schema_ref: str | None = Field(None, alias="$schema", description="optional, for editors: the schema's path")
     comment: str | None = Field(None, alias="$comment", max_length=2000, description="optional: what the sweep is for")
@@ -142,7 +149,9 @@ class SweepSpec(_Strict):
         known = set(numeric_paths(SimConfig))
         for name in grid:
             if name not in known:
-                raise ValueError(f"grid.{name}: not a parameter of the model (e.g. {', '.join(list(TIMING))}, cues.visual.amplitude)")
+                # "cues.nonsense: ..." is joined to the grid's path by describe(): FILE.grid.cues.nonsense
+                what = f"{name}: not" if _DOTTED.match(name) else f"{shown(name)} is not"
+                raise ValueError(f"{what} a parameter of the model (e.g. {', '.join(list(TIMING))}, cues.visual.amplitude)")
         return grid
 
     @model_validator(mode="after")
@@ -155,6 +164,15 @@ class SweepSpec(_Strict):
         return self
 
     # ------------------------------------------------------------------ derived
+    @property
+    def source(self) -> str:
+        """The root of this spec's error paths: the file's name (``parse_sweep``'s ``root``)."""
+        return self._source
+
+    def at(self, path: str) -> str:
+        """An error path in this spec: ``at("grid.dt[0]")`` -> ``fig8.json.grid.dt[0]``."""
+        return f"{self._source}.{path}" if self._source else path
+
     @property
     def parameters(self) -> list[str]:
         return list(self.grid)
@@ -179,24 +197,39 @@ def trial_seed(base_seed: int, cell: int, replicate: int) -> int:
     return int(np.random.SeedSequence(base_seed, spawn_key=(cell, replicate)).generate_state(1)[0])
 
 
+_DOTTED = re.compile(r"^[A-Za-z_][\w]*(\.[A-Za-z_][\w]*)*$")
+
+
+def _without_scenario_tag(error: Any) -> Any:
+    """pydantic puts the scenario's kind (its tag) into the location: ('scenario', 'experiment',
+    'target_deg'). The file has no such level: scenario.target_deg."""
+    loc = tuple(error["loc"])
+    if len(loc) >= 2 and loc[0] == "scenario" and loc[1] in SCENARIO_KINDS:
+        return {**error, "loc": (loc[0], *loc[2:])}
+    return error
+
+
 def parse_sweep(data: Any, root: str = "sweep") -> SweepSpec:
-    """Validate a sweep file's JSON; a bad one raises SweepError with one line."""
+    """Validate a sweep file's JSON; a bad one raises SweepError with one line, its path rooted at
+    ``root`` (the file's name), which the spec keeps for the errors found later."""
     if not isinstance(data, dict):
         raise SweepError(f"{root}: must be a JSON object, got {type(data).__name__} {data!r:.40}")
     try:
-        return SweepSpec.model_validate(data)
+        spec = SweepSpec.model_validate(data)
     except ValidationError as error:
-        raise SweepError(describe(error, root)) from None
+        raise SweepError(describe_errors([_without_scenario_tag(e) for e in error.errors(include_url=False)], root)) from None
+    spec._source = root
+    return spec
 
 
-def check_values(spec: SweepSpec, base: Any, root: str = "sweep") -> None:
+def check_values(spec: SweepSpec, base: Any) -> None:
     """Every grid value must be one the model accepts (its declared range, its dataclass's
     checks); SweepError naming the first that is not."""
     from engine.agent import Agent
 
     for name, grid_values in spec.grid.items():
         for i, value in enumerate(values(grid_values)):
-            where = f"{root}.grid.{name}" + (f"[{i}]" if isinstance(grid_values, list) else f" (value {value:g})")
+            where = spec.at(f"grid.{name}") + (f"[{i}]" if isinstance(grid_values, list) else f" (value {value:g})")
             try:
                 if name in TIMING:
                     TIMING[name].check(value)

@@ -84,8 +84,13 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+# this checkout's code, whichever checkout the installed bindbot script points at
+ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+CLI = [sys.executable, "-m", "app.cli"]
+
+
 def bindbot(*args: str, **kwargs) -> subprocess.CompletedProcess:
-    return subprocess.run([str(BIN / "bindbot"), *args], capture_output=True, text=True, timeout=300, cwd=ROOT, **kwargs)
+    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=300, cwd=ROOT, env=ENV, **kwargs)
 
 
 def test_an_outside_dask_scheduler_and_worker(reference, tmp_path):
@@ -95,11 +100,13 @@ def test_an_outside_dask_scheduler_and_worker(reference, tmp_path):
         [str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+        env=ENV,
     )
     worker = subprocess.Popen(
         [str(BIN / "dask"), "worker", address, "--nthreads", "1", "--no-dashboard", "--nworkers", "1"],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+        env=ENV,
     )
     try:
         sweep_file = tmp_path / "small.json"
@@ -126,11 +133,12 @@ def test_killed_and_resumed_equals_uninterrupted(tmp_path):
     sweep_file.write_text(json.dumps(spec))
     out = tmp_path / "killed"
     process = subprocess.Popen(
-        [str(BIN / "bindbot"), "sweep", str(sweep_file), "--out", str(out), "--workers", "2"],
+        [*CLI, "sweep", str(sweep_file), "--out", str(out), "--workers", "2"],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         start_new_session=True,  # its own process group: the kill takes the workers too
         cwd=ROOT,
+        env=ENV,
     )
     parts = out / "parts"
     deadline = time.monotonic() + 120
@@ -183,28 +191,35 @@ def test_a_sweep_refuses_to_overwrite_or_resume_the_wrong_one(tmp_path):
 @pytest.mark.parametrize(
     "content, named",
     [
-        ("{not json", "not valid JSON"),
-        ({**SMALL, "grid": {"visual_delay_s": [0.0, 9.0]}}, "grid.visual_delay_s[1]: visual_delay_s: must lie in 0..3 s"),
-        ({**SMALL, "grid": {"cues.visual.width_deg": {"from": -1, "to": 1, "steps": 3}}}, "grid.cues.visual.width_deg (value -1)"),
-        ({**SMALL, "grid": {"cues.nonsense": [1.0]}}, "grid.cues.nonsense: not a parameter of the model"),
-        ({**SMALL, "grid": {"window_s": {"from": 0.1, "to": 0.5, "steps": 1}}}, "grid.window_s.steps"),
-        ({**SMALL, "scenario": {"experiment": "heading"}}, "scenario.experiment"),
-        ({**SMALL, "scenario": {"level": "no-such-level"}}, "scenario.level: unknown level 'no-such-level'"),
-        ({**SMALL, "scenario": {"experiment": "obstacle", "level": "free-play"}}, "exactly one of"),
-        ({**SMALL, "scenario": {"scene": {"target": [0.5, 0.5], "obstacles": [[0.0, 0.0, 0.1, 0.1]]}}}, "obstacle #1: overlaps the start"),
-        ({**SMALL, "seeds": 0}, "seeds"),
-        ({**SMALL, "surprise": 1}, "surprise: is not a known field"),
-        ([1, 2], "must be a JSON object"),
+        # what follows the file's name: the exact path in the file, then the message
+        ("{not json", ": not valid JSON"),
+        ({**SMALL, "grid": {"visual_delay_s": [0.0, 9.0]}}, ".grid.visual_delay_s[1]: visual_delay_s: must lie in 0..3 s"),
+        ({**SMALL, "grid": {"cues.visual.width_deg": {"from": -1, "to": 1, "steps": 3}}}, ".grid.cues.visual.width_deg (value -1)"),
+        ({**SMALL, "grid": {"cues.nonsense": [1.0]}}, ".grid.cues.nonsense: not a parameter of the model"),
+        ({**SMALL, "grid": {"window_s": {"from": 0.1, "to": 0.5, "steps": 1}}}, ".grid.window_s.steps: must be 2 or more"),
+        ({**SMALL, "scenario": {"experiment": "heading"}}, ".scenario.experiment: must be 'obstacle' or 'validation'"),
+        ({**SMALL, "scenario": {"experiment": "obstacle", "target_deg": 30}}, ".scenario.target_deg: only the validation layout"),
+        ({**SMALL, "scenario": {"experiment": "validation", "target_deg": 400}}, ".scenario.target_deg: must be 180.0 or less"),
+        ({**SMALL, "scenario": {"level": "no-such-level"}}, ".scenario.level: unknown level 'no-such-level'"),
+        ({**SMALL, "scenario": {"experiment": "obstacle", "level": "free-play"}}, ".scenario: give exactly one of"),
+        ({**SMALL, "scenario": {"scene": {"target": [0.5, 0.5], "obstacles": [[0.0, 0.0, 0.1, 0.1]]}}}, ".scenario.scene.obstacles[0]: overlaps the start"),
+        ({**SMALL, "scenario": {"scene": {"target": [0.6, 0.6], "obstacles": [[1, 1, 0.1, 0.1], [0.3, 0.3, 0, 0.1]]}}}, ".scenario.scene.obstacles[1]: width and height"),
+        ({**SMALL, "scenario": {"scene": {"start": [0, 0, 0]}}}, ".scenario.scene.target: is required"),
+        ({**SMALL, "seeds": 0}, ".seeds: must be 1 or more"),
+        ({**SMALL, "surprise": 1}, ".surprise: is not a known field"),
+        ([1, 2], ": must be a JSON object"),
     ],
 )
 def test_a_bad_sweep_file_exits_2_with_one_line(tmp_path, content, named):
+    """One line, its path exact and rooted at the file's name (it was doubled, grid.grid.cues.x and
+    obstacles.obstacles[0], or rooted at 'sweep.' for the values checked after parsing)."""
     sweep_file = tmp_path / "bad.json"
     sweep_file.write_text(content if isinstance(content, str) else json.dumps(content))
     out = tmp_path / "out"
     result = bindbot("sweep", str(sweep_file), "--out", str(out), "--workers", "1")
     assert result.returncode == 2, result.stdout + result.stderr
     lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("bindbot: error: ") and named in lines[0], lines
+    assert len(lines) == 1 and lines[0].startswith(f"bindbot: error: {sweep_file}{named}"), lines
     assert not out.exists() or not any(out.iterdir())  # nothing written
 
 
