@@ -85,3 +85,74 @@ MAX_DELAY_S = max(VISUAL_DELAY.high, PROPRIO_DELAY.high)
 def timing_json() -> dict[str, dict[str, Any]]:
     """The timing declarations as JSON, for the pages and the console."""
     return {name: param.as_json() for name, param in TIMING.items()}
+
+
+# ---------------------------------------------------------------------------------------------
+# The model's other numeric parameters, by their dotted path in SimConfig (engine/config_paths.py),
+# with the range a parameter sweep may set them to (engine/sweep/spec.py checks every grid value
+# against it before anything runs). The dataclasses check little themselves (EPuckParams and
+# SensorNoise nothing): a value outside these ranges failed only inside a sweep's workers, or
+# worse (a negative mass trips a C assertion in pymunk and kills the worker process). A range is
+# the physically meaningful one, or, where that is open-ended, a generous one around the default;
+# a bound that is there because the value scales the work says so. ``integer``: whole numbers only.
+
+
+def _p(name: str, default: float, low: float, high: float, unit: str = "", doc: str = "") -> Param:
+    return Param(name, default, low, high, unit, doc=doc)
+
+
+MODEL: dict[str, Param] = {
+    p.name: p
+    for p in (
+        _p("dt", 0.02, 0.0, 0.1, "s", "the time step"),
+        _p("field.size", 36, 2, 720, "", "the field's number of neurons"),
+        _p("field.start_deg", 0.0, -360.0, 360.0, "deg", "the heading of the field's first neuron"),
+        _p("field.step_deg", 5.0, 0.1, 180.0, "deg", "the heading between two neurons"),
+        _p("field.tau_s", 0.1, 0.001, 10.0, "s", "the field's time constant"),
+        _p("field.h", -5.0, -100.0, 0.0, "", "the resting level (negative: no output without input)"),
+        _p("field.excitation", 6.0, 0.0, 100.0, "", "the interaction kernel's amplitude"),
+        _p("field.excitation_width_deg", 10.0, 0.1, 180.0, "deg", "the interaction kernel's width"),
+        _p("field.global_inhibition", -0.5, -100.0, 0.0, "", "per supra-threshold cell, added to every cell"),
+        _p("field.output.beta", 100.0, 0.01, 10_000.0, "", "the steepness of a sigmoid output"),
+        _p("field.noise", 0.0, 0.0, 100.0, "", "the field's noise strength"),
+        _p("cues.visual.amplitude", 4.0, 0.0, 100.0, "", "the visual cue's strength (0: no cue)"),
+        _p("cues.visual.width_deg", 20.0, 0.1, 180.0, "deg", "the visual cue's imprecision"),
+        _p("cues.proprio.amplitude", 4.0, 0.0, 100.0, "", "the proprioceptive cue's strength (0: no cue)"),
+        _p("cues.proprio.width_deg", 20.0, 0.1, 180.0, "deg", "the proprioceptive cue's imprecision"),
+        _p("cues.free_space.depth", 10.0, 0.0, 100.0, "", "how far a blocked heading is pushed down"),
+        _p("cues.free_space.sensor_aperture_deg", 30.0, 1.0, 179.0, "deg", "an IR sensor's cone (less than a half turn)"),
+        _p("cues.free_space.edge_deg", 5.0, 0.1, 90.0, "deg", "the soft edge of a blocked sector"),
+        _p("cues.free_space.robot_radius_m", 0.037, 0.001, 0.5, "m", "the robot's radius the free space keeps clear"),
+        _p("boost.tau_s", 0.5, 0.001, 10.0, "s", "the boost's time constant"),
+        _p("boost.ceiling", 6.0, 0.0, 100.0, "", "the boost's largest lift"),
+        _p("exploration.amplitude", 4.0, 0.0, 100.0, "", "the exploration input's strength"),
+        _p("exploration.width_deg", 20.0, 0.1, 180.0, "deg", "the exploration input's width"),
+        _p("exploration.lead_deg", 30.0, 1.0, 179.0, "deg", "how far ahead the exploration input leads"),
+        _p("exploration.move_s", 4.0, 0.0, 600.0, "s", "how long the robot moves before it scans again"),
+        _p("motor.turn_gain", 4.0, 0.01, 100.0, "1/s", "the motor mapping's turn gain"),
+        _p("motor.top_speed", 0.10, 0.001, 2.0, "m/s", "the forward speed at full activation"),
+        _p("robot.body_radius", 0.037, 0.005, 0.5, "m", "the e-puck's body radius"),
+        _p("robot.wheel_base", 0.052, 0.005, 1.0, "m", "the distance between the wheels"),
+        _p("robot.wheel_radius", 0.0205, 0.001, 0.5, "m", "the wheel radius (the odometry divides by it)"),
+        _p("robot.max_wheel_speed", 0.128, 0.001, 2.0, "m/s", "each wheel's speed limit"),
+        _p("robot.mass", 0.15, 0.001, 100.0, "kg", "the robot's mass (pymunk needs it positive)"),
+        _p("robot.motor_noise", 0.0, 0.0, 1.0, "", "relative sd of each wheel's speed"),
+        _p("robot.ground_friction", 1.0, 0.0, 10.0, "", "the tyres' ground friction coefficient"),
+        _p("robot.lateral_friction", 1.0, 0.0, 10.0, "", "the wheels' sideways grip"),
+        _p("robot.contact_friction", 0.2, 0.0, 10.0, "", "friction between the body and walls"),
+        _p("robot.encoder_steps_per_rev", 1000, 1, 100_000, "", "wheel encoder steps per turn"),
+        _p("noise.ir_noise_sd", 10.0, 0.0, 1000.0, "", "IR reading noise, raw units"),
+        _p("noise.ir_failure_prob", 0.02, 0.0, 1.0, "", "the probability an IR reading fails"),
+        _p("noise.camera_failure_prob", 0.02, 0.0, 1.0, "", "the probability a camera reading fails"),
+        _p("noise.camera_bearing_sd_deg", 1.0, 0.0, 180.0, "deg", "camera bearing noise"),
+        _p("noise.camera_distance_sd", 0.1, 0.0, 10.0, "", "relative camera distance noise"),
+        _p("noise.motor_noise", 0.05, 0.0, 1.0, "", "relative sd of each wheel's speed"),
+        _p("camera_fov_deg", 60.0, 1.0, 360.0, "deg", "the camera's field of view"),
+        _p("ir_range_m", 0.0700135807131659, 0.001, 0.119, "m", "an IR reading nearer than this detects an obstacle (below the sensor's 0.12 m reach)"),
+        _p("target_memory_s", 3.0, 0.0, 600.0, "s", "how long an unseen target's direction is remembered"),
+        _p("duration_s", 60.0, 0.0, math.inf, "s", "a trial's time limit"),
+    )
+}
+
+# Every numeric parameter of the model, the timing ones included: what a sweep's grid may name.
+DECLARED: dict[str, Param] = {**MODEL, **TIMING}

@@ -28,7 +28,7 @@ def register(commands: argparse._SubParsersAction) -> None:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from engine.sweep import SweepError, parse_sweep, run_sweep
+    from engine.sweep import SweepError, parse_sweep, prepare_sweep, run_sweep
     from game.sweeps import level_scenario
 
     if args.workers is not None:
@@ -40,7 +40,9 @@ def _sweep(args: argparse.Namespace) -> int:
         raise UsageError(f"--scheduler: a Dask address such as tcp://HOST:PORT, got {args.scheduler!r}")
     try:
         spec = parse_sweep(read_json(args.file), root=str(args.file))
-        check_out_dir(args.out)  # after the spec is known good: a bad one leaves nothing behind
+        # every value and cell built as a trial is, the directory: all before anything is written
+        prepared = prepare_sweep(spec, args.out, resume=args.resume, level_resolver=level_scenario)
+        check_out_dir(args.out)  # after the sweep is known good: a bad one leaves nothing behind
         result = run_sweep(
             spec,
             args.out,
@@ -50,6 +52,7 @@ def _sweep(args: argparse.Namespace) -> int:
             progress=sys.stderr.isatty(),
             log_every_s=None if sys.stderr.isatty() else LOG_EVERY_S,
             level_resolver=level_scenario,
+            prepared=prepared,
         )
     except SweepError as error:
         raise UsageError(str(error)) from None

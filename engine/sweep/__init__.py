@@ -2,7 +2,7 @@
 level or a scene of its own; a tidy table, cell summaries with intervals, phase-diagram figures.
 See docs/sweeps.md."""
 
-from engine.sweep.runner import SweepResult, run_sweep
+from engine.sweep.runner import PreparedSweep, SweepResult, prepare_sweep, run_sweep
 from engine.sweep.spec import SweepError, SweepSpec, parse_sweep
 
-__all__ = ["SweepError", "SweepResult", "SweepSpec", "parse_sweep", "run_sweep"]
+__all__ = ["PreparedSweep", "SweepError", "SweepResult", "SweepSpec", "parse_sweep", "prepare_sweep", "run_sweep"]

@@ -5,6 +5,9 @@ cluster by its scheduler's address; each finished task's rows on disk as soon as
     result = run_sweep(spec, out, scheduler="tcp://10.0.0.5:8786")     # an existing cluster
     result = run_sweep(spec, out, resume=True)                         # finish a killed sweep
 
+Everything that can refuse a sweep is checked before anything is written or a cluster started
+(``prepare_sweep``: the scenario, every grid value and cell built as a trial is, the directory).
+
 Dask schedules the tasks, moves them to the workers and, when a worker dies, runs its tasks
 again elsewhere; the store (engine/sweep/store.py) makes a rerun harmless. The table is the same
 whatever ran it: every trial's seed comes from the base seed and its cell, and the rows are
@@ -46,6 +49,30 @@ class SweepResult:
     startup_s: float
 
 
+@dataclass(frozen=True)
+class PreparedSweep:
+    """A sweep every check has passed, ready to run into ``out``."""
+
+    spec: SweepSpec
+    out: Path
+    resume: bool
+    scenario: Scenario
+    tasks: list[Task]
+    store: SweepStore
+
+
+def prepare_sweep(spec: SweepSpec, out: Path, *, resume: bool = False, level_resolver: LevelResolver | None = None) -> PreparedSweep:
+    """Every check a sweep must pass, writing nothing and running nothing: the scenario, each grid
+    value and cell built as a trial is (spec.check_values), the directory (a new sweep's is empty,
+    a resumed one holds this very sweep); SweepError naming what is wrong."""
+    scenario = resolve(spec, level_resolver)
+    check_values(spec, scenario.config, scenario.scene)
+    tasks = build_tasks(spec, scenario)
+    store = SweepStore(out)
+    store.check(spec, len(tasks), resume)
+    return PreparedSweep(spec, Path(out), resume, scenario, tasks, store)
+
+
 def build_tasks(spec: SweepSpec, scenario: Scenario) -> list[Task]:
     """The sweep's tasks, in a fixed order: each cell's trials in chunks of ``trials_per_task``."""
     chunk = trials_per_task(spec.seeds, spec.trials_per_task)
@@ -78,14 +105,15 @@ def run_sweep(
     log_every_s: float | None = None,
     level_resolver: LevelResolver | None = None,
     on_task_done: Callable[[int], object] | None = None,
+    prepared: PreparedSweep | None = None,
 ) -> SweepResult:
     """Run (or finish) a sweep into ``out``; SweepError for anything the user can fix.
-    ``progress``: a bar (on a terminal); ``log_every_s``: otherwise a line that often."""
-    scenario = resolve(spec, level_resolver)
-    check_values(spec, scenario.config)
-    tasks = build_tasks(spec, scenario)
-    store = SweepStore(out)
-    store.check(spec, len(tasks), resume)  # before connecting: nothing is written until a cluster answers
+    ``progress``: a bar (on a terminal); ``log_every_s``: otherwise a line that often.
+    ``prepared``: ``prepare_sweep``'s result for this spec and ``out`` (not checked again)."""
+    if prepared is None or prepared.spec is not spec or prepared.out != Path(out) or prepared.resume != resume:
+        prepared = prepare_sweep(spec, out, resume=resume, level_resolver=level_resolver)
+    # before connecting: nothing is written until a cluster answers
+    scenario, tasks, store = prepared.scenario, prepared.tasks, prepared.store
     schema = table_schema(spec.parameters)
     total_trials = len(spec.cells()) * spec.seeds
     started = time.perf_counter()

@@ -9,11 +9,15 @@ many seeds per cell.
   (a closed-loop paper layout), ``{"level": NAME}`` (a built-in game level, the robot sent off at
   once), or ``{"scene": {"start": [x, y, heading_deg], "target": [x, y], "obstacles": [[x, y, w, h], ...]}}``
   (as ``bindbot run`` takes them).
-* ``grid``: parameter name -> a list of values or ``{"from", "to", "steps"}``. A name is a
-  declared timing parameter (``visual_delay_s``, ``proprio_delay_s``, ``window_s``, checked
-  against its declared range) or any numeric parameter of the model by its dotted name
-  (``cues.visual.amplitude``, ``field.tau_s``; engine/config_paths.py). The cells are every
-  combination, the first parameter varying slowest.
+* ``grid``: parameter name -> a list of values or ``{"from", "to", "steps"}``. A name is any
+  numeric parameter of the model by its dotted name (``visual_delay_s``, ``cues.visual.amplitude``,
+  ``field.tau_s``; engine/config_paths.py), each declared with its range in engine/params.py
+  (``DECLARED``). The cells are every combination, the first parameter varying slowest.
+* every grid value is checked twice before anything runs: ``parse_sweep`` against its declared
+  range (a list's every value, a range's ``from`` and ``to``), ``check_values`` by building the
+  trial the run builds (engine/sweep/tasks.py ``start_trial``) for each value and, with more than
+  one parameter, for each cell (a combination can be refused where each value is not: ``dt`` and
+  ``field.tau_s``).
 * ``seeds``: trials per cell; ``seed``: the base seed every trial's seed derives from.
 * optional: ``duration_s`` (each trial's time limit; the scenario's own otherwise),
   ``trials_per_task`` (how many of a cell's trials one Dask task runs).
@@ -35,9 +39,8 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, PrivateAttr, Tag, ValidationError, field_validator, model_validator
 
-from engine.config_paths import numeric_paths, with_value
 from engine.input_errors import describe_errors, shown
-from engine.params import TIMING
+from engine.params import DECLARED, TIMING, Param
 
 MAX_CELLS = 10_000
 MAX_TRIALS = 1_000_000
@@ -144,11 +147,8 @@ class SweepSpec(_Strict):
     @field_validator("grid")
     @classmethod
     def _known_parameters(cls, grid: dict[str, Any]) -> dict[str, Any]:
-        from engine.simulation import SimConfig
-
-        known = set(numeric_paths(SimConfig))
         for name in grid:
-            if name not in known:
+            if name not in DECLARED:  # every numeric path of SimConfig (tests/engine/test_sweep.py)
                 # "cues.nonsense: ..." is joined to the grid's path by describe(): FILE.grid.cues.nonsense
                 what = f"{name}: not" if _DOTTED.match(name) else f"{shown(name)} is not"
                 raise ValueError(f"{what} a parameter of the model (e.g. {', '.join(list(TIMING))}, cues.visual.amplitude)")
@@ -219,20 +219,50 @@ def parse_sweep(data: Any, root: str = "sweep") -> SweepSpec:
     except ValidationError as error:
         raise SweepError(describe_errors([_without_scenario_tag(e) for e in error.errors(include_url=False)], root)) from None
     spec._source = root
+    _check_declared(spec)
     return spec
 
 
-def check_values(spec: SweepSpec, base: Any) -> None:
-    """Every grid value must be one the model accepts (its declared range, its dataclass's
-    checks); SweepError naming the first that is not."""
-    from engine.agent import Agent
+def _check_declared(spec: SweepSpec) -> None:
+    """Every grid value within its parameter's declared range (engine/params.py): a list's every
+    value, a range's ends (its values lie between them)."""
+    for name, grid_values in spec.grid.items():
+        param = DECLARED[name]
+        if isinstance(grid_values, ValueRange):
+            for end, value in (("from", grid_values.start), ("to", grid_values.to)):
+                _check_value(param, value, spec.at(f"grid.{name}.{end}"))
+        else:
+            for i, value in enumerate(grid_values):
+                _check_value(param, value, spec.at(f"grid.{name}[{i}]"))
+
+
+def _check_value(param: Param, value: float, where: str) -> None:
+    try:
+        param.check(value)
+    except ValueError as error:
+        raise SweepError(f"{where}: {str(error).removeprefix(param.name + ': ')}") from None
+
+
+def check_values(spec: SweepSpec, config: Any, scene: Any) -> None:
+    """Every grid value, and every cell, must be one the model accepts: each is built as the run
+    builds a trial (the configuration through its dataclasses' checks, the simulation, its reset),
+    before anything is written or run; SweepError naming the first that is not. ``config`` and
+    ``scene``: the scenario's, which the grid's values change."""
+    from engine.sweep.tasks import cell_config, start_trial
+
+    seed = trial_seed(spec.seed, 0, 0)
+
+    def build(cell: dict[str, float], where: str) -> None:
+        try:
+            start_trial(cell_config(config, tuple(cell.items())), scene, seed)
+        except Exception as error:  # the model's own checks are ValueErrors; anything else is refused too
+            why = str(error) if isinstance(error, ValueError) else f"{type(error).__name__}: {error}"
+            raise SweepError(f"{where}: {why}") from None
 
     for name, grid_values in spec.grid.items():
+        listed = isinstance(grid_values, list)
         for i, value in enumerate(values(grid_values)):
-            where = spec.at(f"grid.{name}") + (f"[{i}]" if isinstance(grid_values, list) else f" (value {value:g})")
-            try:
-                if name in TIMING:
-                    TIMING[name].check(value)
-                Agent(with_value(base, name, value))  # builds the field: every check the model makes
-            except (ValueError, ZeroDivisionError) as error:
-                raise SweepError(f"{where}: {error}") from None
+            build({name: value}, spec.at(f"grid.{name}[{i}]") if listed else spec.at(f"grid.{name}") + f" (value {value:g})")
+    if len(spec.grid) > 1:
+        for cell in spec.cells():
+            build(cell, spec.at("grid") + ": the cell " + ", ".join(f"{n} = {v:g}" for n, v in cell.items()))

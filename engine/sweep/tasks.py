@@ -39,10 +39,22 @@ class Task:
         return f"task-{self.index:06d}"
 
     def cell_config(self) -> SimConfig:
-        config = self.config
-        for name, value in self.values:
-            config = with_value(config, name, value)
-        return config
+        return cell_config(self.config, self.values)
+
+
+def cell_config(config: SimConfig, values: tuple[tuple[str, float], ...]) -> SimConfig:
+    """``config`` with a cell's grid values, each through its dataclass's checks."""
+    for name, value in values:
+        config = with_value(config, name, value)
+    return config
+
+
+def start_trial(config: SimConfig, scene: Scene, seed: int) -> Simulation:
+    """A trial ready to run: what every task does per trial, and what the sweep's pre-run check
+    builds for each grid value and cell (so the check refuses what a worker would fail on)."""
+    sim = Simulation(config, scene, record=False)
+    sim.reset(seed=seed)
+    return sim
 
 
 def run_task(task: Task) -> list[dict[str, Any]]:
@@ -50,8 +62,7 @@ def run_task(task: Task) -> list[dict[str, Any]]:
     config = task.cell_config()
     rows = []
     for replicate, seed in zip(task.replicates, task.seeds):
-        sim = Simulation(config, task.scene, record=False)
-        sim.reset(seed=seed)
+        sim = start_trial(config, task.scene, seed)
         sim.run()
         reached = sim.reached_at is not None
         rows.append(

@@ -3,6 +3,7 @@ loopback, an outside `dask scheduler` / `dask worker` pair, kill-and-resume, a w
 mid-sweep, and bad sweep files."""
 
 import json
+import math
 import os
 import signal
 import socket
@@ -193,8 +194,21 @@ def test_a_sweep_refuses_to_overwrite_or_resume_the_wrong_one(tmp_path):
     [
         # what follows the file's name: the exact path in the file, then the message
         ("{not json", ": not valid JSON"),
-        ({**SMALL, "grid": {"visual_delay_s": [0.0, 9.0]}}, ".grid.visual_delay_s[1]: visual_delay_s: must lie in 0..3 s"),
-        ({**SMALL, "grid": {"cues.visual.width_deg": {"from": -1, "to": 1, "steps": 3}}}, ".grid.cues.visual.width_deg (value -1)"),
+        ({**SMALL, "grid": {"visual_delay_s": [0.0, 9.0]}}, ".grid.visual_delay_s[1]: must lie in 0..3 s, got 9.0"),
+        ({**SMALL, "grid": {"cues.visual.width_deg": {"from": -1, "to": 1, "steps": 3}}}, ".grid.cues.visual.width_deg.from: must lie in 0.1..180 deg, got -1.0"),
+        # every grid value against its declaration (engine/params.py), before anything runs: these
+        # ran, and failed inside the workers after sweep.json and parts/ were written (mass -1 in
+        # pymunk's C code, killing the workers)
+        ({**SMALL, "grid": {"robot.mass": [-1.0]}}, ".grid.robot.mass[0]: must lie in 0.001..100 kg, got -1.0"),
+        ({**SMALL, "grid": {"robot.wheel_radius": [0.02, 0]}}, ".grid.robot.wheel_radius[1]: must lie in 0.001..0.5 m, got 0.0"),
+        ({**SMALL, "grid": {"robot.encoder_steps_per_rev": [0]}}, ".grid.robot.encoder_steps_per_rev[0]: must lie in 1..100000, got 0.0"),
+        ({**SMALL, "grid": {"noise.ir_failure_prob": [5]}}, ".grid.noise.ir_failure_prob[0]: must lie in 0..1, got 5.0"),
+        ({**SMALL, "grid": {"noise.camera_failure_prob": {"from": 0, "to": 2, "steps": 3}}}, ".grid.noise.camera_failure_prob.to: must lie in 0..1, got 2.0"),
+        # in range, but a trial the model refuses: built as the run builds it
+        ({**SMALL, "grid": {"cues.visual.amplitude": [4.0, 0.0]}}, ".grid.cues.visual.amplitude[1]: cues: two agreeing cues form no peak"),
+        ({**SMALL, "grid": {"field.h": {"from": -100, "to": -5, "steps": 2}}}, ".grid.field.h (value -100): cues: two agreeing cues form no peak"),
+        # each value fine, a cell not
+        ({**SMALL, "grid": {"dt": [0.01, 0.05], "field.tau_s": [0.04, 0.1]}}, ".grid: the cell dt = 0.05, field.tau_s = 0.04: dt: must be smaller than the field's tau"),
         ({**SMALL, "grid": {"cues.nonsense": [1.0]}}, ".grid.cues.nonsense: not a parameter of the model"),
         ({**SMALL, "grid": {"window_s": {"from": 0.1, "to": 0.5, "steps": 1}}}, ".grid.window_s.steps: must be 2 or more"),
         ({**SMALL, "scenario": {"experiment": "heading"}}, ".scenario.experiment: must be 'obstacle' or 'validation'"),
@@ -220,7 +234,42 @@ def test_a_bad_sweep_file_exits_2_with_one_line(tmp_path, content, named):
     assert result.returncode == 2, result.stdout + result.stderr
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"bindbot: error: {sweep_file}{named}"), lines
-    assert not out.exists() or not any(out.iterdir())  # nothing written
+    assert not out.exists()  # nothing written, not even the directory
+
+
+def test_every_parameter_of_the_model_is_declared_with_its_default():
+    """What the grid may name is what is declared (engine/params.py): a new numeric parameter
+    without a declaration would not be sweepable, not unchecked."""
+    from engine.config_paths import get_value, numeric_paths
+    from engine.params import DECLARED
+    from engine.simulation import SimConfig
+
+    assert sorted(DECLARED) == sorted(numeric_paths(SimConfig))
+    for name, param in DECLARED.items():
+        assert param.name == name and param.default == get_value(SimConfig(), name), name
+
+
+def test_a_declared_range_s_ends_run_or_are_refused_before_running():
+    """Each declared parameter at both ends of its range, on the Fig. 8 layout: the pre-run check
+    refuses it in one line, or a trial runs (no value within the declarations fails only inside
+    a worker, or crashes the process as a negative mass did in pymunk)."""
+    from engine.params import DECLARED
+    from engine.sweep import prepare_sweep
+    from engine.sweep.tasks import cell_config, start_trial
+
+    for name, param in DECLARED.items():
+        for value in (param.low, param.high):
+            if not math.isfinite(value):
+                continue
+            spec = parse_sweep({**SMALL, "grid": {name: [value]}}, root="ends.json")
+            try:
+                prepared = prepare_sweep(spec, Path("/nonexistent/never-written"))
+            except SweepError as error:
+                assert str(error).startswith(f"ends.json.grid.{name}[0]: "), error
+                continue
+            sim = start_trial(cell_config(prepared.scenario.config, ((name, value),)), prepared.scenario.scene, seed=1)
+            for _ in range(25):
+                sim.advance()
 
 
 def test_bad_options_exit_2_with_one_line(tmp_path):
