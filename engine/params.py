@@ -104,11 +104,18 @@ def _p(name: str, default: float, low: float, high: float, unit: str = "", doc: 
 MODEL: dict[str, Param] = {
     p.name: p
     for p in (
-        _p("dt", 0.02, 0.0, 0.1, "s", "the time step"),
+        # A trial takes duration_s / dt steps, and building one settles the field for 20 tau_s / dt
+        # steps (engine/agent.py agree_activation): dt 1e-7 kept the sweep's pre-run check busy
+        # for ever, 1e-5 made each trial 2000 times as long. 1 ms is 20 times the default's
+        # work, finer than any delay or window a sweep sets (windows from 50 ms), and 0.1 s is the
+        # coarsest the model takes.
+        _p("dt", 0.02, 0.001, 0.1, "s", "the time step (a trial's work is duration_s / dt steps)"),
         _p("field.size", 36, 2, 720, "", "the field's number of neurons"),
         _p("field.start_deg", 0.0, -360.0, 360.0, "deg", "the heading of the field's first neuron"),
         _p("field.step_deg", 5.0, 0.1, 180.0, "deg", "the heading between two neurons"),
-        _p("field.tau_s", 0.1, 0.001, 10.0, "s", "the field's time constant"),
+        # up to ten times the paper's 0.1 s: a field slower than the longest window (2 s) cannot
+        # decide within it, and the settling at each trial's start is 20 tau_s / dt steps
+        _p("field.tau_s", 0.1, 0.001, 1.0, "s", "the field's time constant (above dt)"),
         _p("field.h", -5.0, -100.0, 0.0, "", "the resting level (negative: no output without input)"),
         _p("field.excitation", 6.0, 0.0, 100.0, "", "the interaction kernel's amplitude"),
         _p("field.excitation_width_deg", 10.0, 0.1, 180.0, "deg", "the interaction kernel's width"),

@@ -204,6 +204,11 @@ def test_a_sweep_refuses_to_overwrite_or_resume_the_wrong_one(tmp_path):
         ({**SMALL, "grid": {"robot.encoder_steps_per_rev": [0]}}, ".grid.robot.encoder_steps_per_rev[0]: must lie in 1..100000, got 0.0"),
         ({**SMALL, "grid": {"noise.ir_failure_prob": [5]}}, ".grid.noise.ir_failure_prob[0]: must lie in 0..1, got 5.0"),
         ({**SMALL, "grid": {"noise.camera_failure_prob": {"from": 0, "to": 2, "steps": 3}}}, ".grid.noise.camera_failure_prob.to: must lie in 0..1, got 2.0"),
+        # values that scale the work have a bound: dt 1e-7 kept the pre-run check busy for ever, dt
+        # 1e-5 made every trial ~2000 times as long
+        ({**SMALL, "grid": {"dt": [0.02, 1e-7]}}, ".grid.dt[1]: must lie in 0.001..0.1 s, got 1e-07"),
+        ({**SMALL, "grid": {"dt": {"from": 1e-5, "to": 0.02, "steps": 2}}}, ".grid.dt.from: must lie in 0.001..0.1 s, got 1e-05"),
+        ({**SMALL, "grid": {"field.tau_s": [0.1, 1000.0]}}, ".grid.field.tau_s[1]: must lie in 0.001..1 s, got 1000.0"),
         # in range, but a trial the model refuses: built as the run builds it
         ({**SMALL, "grid": {"cues.visual.amplitude": [4.0, 0.0]}}, ".grid.cues.visual.amplitude[1]: cues: two agreeing cues form no peak"),
         ({**SMALL, "grid": {"field.h": {"from": -100, "to": -5, "steps": 2}}}, ".grid.field.h (value -100): cues: two agreeing cues form no peak"),
