@@ -14,7 +14,8 @@ from typing import Any
 
 @dataclass(frozen=True)
 class Param:
-    """A number with a closed range ``low..high``, a unit, and whether it may change live."""
+    """A number with a closed range ``low..high``, a unit, and whether it may change live;
+    ``integer``: whole numbers only (the model would cut 36.7 to 36)."""
 
     name: str
     default: float
@@ -23,6 +24,7 @@ class Param:
     unit: str = ""
     live: bool = False
     doc: str = ""
+    integer: bool = False
 
     def __post_init__(self) -> None:
         if not self.low <= self.default <= self.high:
@@ -33,8 +35,9 @@ class Param:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"{self.name}: must be a number, got {value!r}")
         number = float(value)
-        if not (math.isfinite(number) and self.low <= number <= self.high):
-            raise ValueError(f"{self.name}: must lie in {self.low:g}..{self.high:g}{self._unit}, got {value!r}")
+        if not (math.isfinite(number) and self.low <= number <= self.high) or (self.integer and not number.is_integer()):
+            what = "be a whole number in" if self.integer else "lie in"
+            raise ValueError(f"{self.name}: must {what} {self.low:g}..{self.high:g}{self._unit}, got {value!r}")
         return number
 
     @property
@@ -97,8 +100,8 @@ def timing_json() -> dict[str, dict[str, Any]]:
 # a bound that is there because the value scales the work says so. ``integer``: whole numbers only.
 
 
-def _p(name: str, default: float, low: float, high: float, unit: str = "", doc: str = "") -> Param:
-    return Param(name, default, low, high, unit, doc=doc)
+def _p(name: str, default: float, low: float, high: float, unit: str = "", doc: str = "", integer: bool = False) -> Param:
+    return Param(name, default, low, high, unit, doc=doc, integer=integer)
 
 
 MODEL: dict[str, Param] = {
@@ -110,7 +113,7 @@ MODEL: dict[str, Param] = {
         # work, finer than any delay or window a sweep sets (windows from 50 ms), and 0.1 s is the
         # coarsest the model takes.
         _p("dt", 0.02, 0.001, 0.1, "s", "the time step (a trial's work is duration_s / dt steps)"),
-        _p("field.size", 36, 2, 720, "", "the field's number of neurons"),
+        _p("field.size", 36, 2, 720, "", "the field's number of neurons", integer=True),
         _p("field.start_deg", 0.0, -360.0, 360.0, "deg", "the heading of the field's first neuron"),
         _p("field.step_deg", 5.0, 0.1, 180.0, "deg", "the heading between two neurons"),
         # up to ten times the paper's 0.1 s: a field slower than the longest window (2 s) cannot
@@ -147,7 +150,7 @@ MODEL: dict[str, Param] = {
         _p("robot.ground_friction", 1.0, 0.0, 10.0, "", "the tyres' ground friction coefficient"),
         _p("robot.lateral_friction", 1.0, 0.0, 10.0, "", "the wheels' sideways grip"),
         _p("robot.contact_friction", 0.2, 0.0, 10.0, "", "friction between the body and walls"),
-        _p("robot.encoder_steps_per_rev", 1000, 1, 100_000, "", "wheel encoder steps per turn"),
+        _p("robot.encoder_steps_per_rev", 1000, 1, 100_000, "", "wheel encoder steps per turn", integer=True),
         _p("noise.ir_noise_sd", 10.0, 0.0, 1000.0, "", "IR reading noise, raw units"),
         _p("noise.ir_failure_prob", 0.02, 0.0, 1.0, "", "the probability an IR reading fails"),
         _p("noise.camera_failure_prob", 0.02, 0.0, 1.0, "", "the probability a camera reading fails"),

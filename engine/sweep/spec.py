@@ -225,12 +225,16 @@ def parse_sweep(data: Any, root: str = "sweep") -> SweepSpec:
 
 def _check_declared(spec: SweepSpec) -> None:
     """Every grid value within its parameter's declared range (engine/params.py): a list's every
-    value, a range's ends (its values lie between them)."""
+    value, a range's ends (its values lie between them); a whole number where the model takes
+    only those (``field.size``: the model would run 36 and the table say 36.7)."""
     for name, grid_values in spec.grid.items():
         param = DECLARED[name]
         if isinstance(grid_values, ValueRange):
             for end, value in (("from", grid_values.start), ("to", grid_values.to)):
                 _check_value(param, value, spec.at(f"grid.{name}.{end}"))
+            if param.integer:  # whole ends, but the steps between them need not be
+                for value in grid_values.values():
+                    _check_value(param, value, spec.at(f"grid.{name}") + f" (value {value:g})")
         else:
             for i, value in enumerate(grid_values):
                 _check_value(param, value, spec.at(f"grid.{name}[{i}]"))

@@ -201,7 +201,7 @@ def test_a_sweep_refuses_to_overwrite_or_resume_the_wrong_one(tmp_path):
         # pymunk's C code, killing the workers)
         ({**SMALL, "grid": {"robot.mass": [-1.0]}}, ".grid.robot.mass[0]: must lie in 0.001..100 kg, got -1.0"),
         ({**SMALL, "grid": {"robot.wheel_radius": [0.02, 0]}}, ".grid.robot.wheel_radius[1]: must lie in 0.001..0.5 m, got 0.0"),
-        ({**SMALL, "grid": {"robot.encoder_steps_per_rev": [0]}}, ".grid.robot.encoder_steps_per_rev[0]: must lie in 1..100000, got 0.0"),
+        ({**SMALL, "grid": {"robot.encoder_steps_per_rev": [0]}}, ".grid.robot.encoder_steps_per_rev[0]: must be a whole number in 1..100000, got 0.0"),
         ({**SMALL, "grid": {"noise.ir_failure_prob": [5]}}, ".grid.noise.ir_failure_prob[0]: must lie in 0..1, got 5.0"),
         ({**SMALL, "grid": {"noise.camera_failure_prob": {"from": 0, "to": 2, "steps": 3}}}, ".grid.noise.camera_failure_prob.to: must lie in 0..1, got 2.0"),
         # values that scale the work have a bound: dt 1e-7 kept the pre-run check busy for ever, dt
@@ -209,6 +209,12 @@ def test_a_sweep_refuses_to_overwrite_or_resume_the_wrong_one(tmp_path):
         ({**SMALL, "grid": {"dt": [0.02, 1e-7]}}, ".grid.dt[1]: must lie in 0.001..0.1 s, got 1e-07"),
         ({**SMALL, "grid": {"dt": {"from": 1e-5, "to": 0.02, "steps": 2}}}, ".grid.dt.from: must lie in 0.001..0.1 s, got 1e-05"),
         ({**SMALL, "grid": {"field.tau_s": [0.1, 1000.0]}}, ".grid.field.tau_s[1]: must lie in 0.001..1 s, got 1000.0"),
+        # integer parameters take whole numbers only: 36.7 ran as 36 and was recorded as 36.7, and
+        # 0.5 was refused as "got 0"
+        ({**SMALL, "grid": {"field.size": [36, 36.7]}}, ".grid.field.size[1]: must be a whole number in 2..720, got 36.7"),
+        ({**SMALL, "grid": {"field.size": [0.5]}}, ".grid.field.size[0]: must be a whole number in 2..720, got 0.5"),
+        ({**SMALL, "grid": {"field.size": {"from": 30, "to": 36, "steps": 5}}}, ".grid.field.size (value 31.5): must be a whole number in 2..720, got 31.5"),
+        ({**SMALL, "grid": {"robot.encoder_steps_per_rev": [999.5]}}, ".grid.robot.encoder_steps_per_rev[0]: must be a whole number in 1..100000, got 999.5"),
         # in range, but a trial the model refuses: built as the run builds it
         ({**SMALL, "grid": {"cues.visual.amplitude": [4.0, 0.0]}}, ".grid.cues.visual.amplitude[1]: cues: two agreeing cues form no peak"),
         ({**SMALL, "grid": {"field.h": {"from": -100, "to": -5, "steps": 2}}}, ".grid.field.h (value -100): cues: two agreeing cues form no peak"),
