@@ -160,7 +160,9 @@ MODEL: dict[str, Param] = {
         _p("camera_fov_deg", 60.0, 1.0, 360.0, "deg", "the camera's field of view"),
         _p("ir_range_m", 0.0700135807131659, 0.001, 0.119, "m", "an IR reading nearer than this detects an obstacle (below the sensor's 0.12 m reach)"),
         _p("target_memory_s", 3.0, 0.0, 600.0, "s", "how long an unseen target's direction is remembered"),
-        _p("duration_s", 60.0, 0.0, math.inf, "s", "a trial's time limit"),
+        # a trial that never reaches its target runs this long: at most an hour (a sweep's
+        # top-level duration_s has the same range), at least one step of the finest dt
+        _p("duration_s", 60.0, 0.001, 3600.0, "s", "a trial's time limit"),
     )
 }
 

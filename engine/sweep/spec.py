@@ -133,7 +133,8 @@ class SweepSpec(_Strict):
     grid: Annotated[dict[str, GridValues], Field(min_length=1, max_length=8)]
     seeds: Annotated[int, Field(ge=1, le=10_000, strict=True)]
     seed: Annotated[int, Field(ge=0, le=2**32 - 1, strict=True)] = 0
-    duration_s: Annotated[float, Field(gt=0.0, le=3600.0)] | None = None
+    # the same range as the grid's duration_s (one declaration)
+    duration_s: Annotated[float, Field(ge=DECLARED["duration_s"].low, le=DECLARED["duration_s"].high)] | None = None
     trials_per_task: Annotated[int, Field(ge=1, le=10_000, strict=True)] | None = None
 
     @field_validator("scenario", mode="before")

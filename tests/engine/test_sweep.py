@@ -209,6 +209,10 @@ def test_a_sweep_refuses_to_overwrite_or_resume_the_wrong_one(tmp_path):
         ({**SMALL, "grid": {"dt": [0.02, 1e-7]}}, ".grid.dt[1]: must lie in 0.001..0.1 s, got 1e-07"),
         ({**SMALL, "grid": {"dt": {"from": 1e-5, "to": 0.02, "steps": 2}}}, ".grid.dt.from: must lie in 0.001..0.1 s, got 1e-05"),
         ({**SMALL, "grid": {"field.tau_s": [0.1, 1000.0]}}, ".grid.field.tau_s[1]: must lie in 0.001..1 s, got 1000.0"),
+        # a trial's time limit: the grid had no cap, the top-level one 3600 s
+        ({**SMALL, "grid": {"duration_s": [5.0, 1e9]}}, ".grid.duration_s[1]: must lie in 0.001..3600 s, got 1000000000.0"),
+        ({**SMALL, "duration_s": 3601}, ".duration_s: must be 3600.0 or less"),
+        ({**SMALL, "duration_s": 0}, ".duration_s: must be 0.001 or more"),
         # integer parameters take whole numbers only: 36.7 ran as 36 and was recorded as 36.7, and
         # 0.5 was refused as "got 0"
         ({**SMALL, "grid": {"field.size": [36, 36.7]}}, ".grid.field.size[1]: must be a whole number in 2..720, got 36.7"),
