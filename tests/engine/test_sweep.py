@@ -231,6 +231,8 @@ def test_a_sweep_refuses_to_overwrite_or_resume_the_wrong_one(tmp_path):
         ({**SMALL, "scenario": {"experiment": "validation", "target_deg": 400}}, ".scenario.target_deg: must be 180.0 or less"),
         ({**SMALL, "scenario": {"level": "no-such-level"}}, ".scenario.level: unknown level 'no-such-level'"),
         ({**SMALL, "scenario": {"experiment": "obstacle", "level": "free-play"}}, ".scenario: give exactly one of"),
+        # the arm's level ran the e-puck on its table, without a word
+        ({**SMALL, "scenario": {"level": "grasp-the-toy"}}, ".scenario.level: 'grasp-the-toy' is a level for the arm (body: arm); a sweep runs the e-puck"),
         ({**SMALL, "scenario": {"scene": {"target": [0.5, 0.5], "obstacles": [[0.0, 0.0, 0.1, 0.1]]}}}, ".scenario.scene.obstacles[0]: overlaps the start"),
         ({**SMALL, "scenario": {"scene": {"target": [0.6, 0.6], "obstacles": [[1, 1, 0.1, 0.1], [0.3, 0.3, 0, 0.1]]}}}, ".scenario.scene.obstacles[1]: width and height"),
         ({**SMALL, "scenario": {"scene": {"start": [0, 0, 0]}}}, ".scenario.scene.target: is required"),
