@@ -7,12 +7,17 @@
 A part is written to a temporary name and renamed into place, so a killed sweep leaves only
 whole parts; ``--resume`` redoes exactly the tasks without one. A task that runs twice (a worker
 died after finishing it) writes the same rows under the same name: no duplicates.
+
+What ``--resume`` finds is checked before anything runs, each problem one line naming the file:
+a sweep.json that is not a sweep's record, a file in parts/ that is not a part this sweep writes
+(task-NNNNNN.parquet, NNNNNN one of its tasks), a part that cannot be read as this sweep's rows.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +29,7 @@ from engine.sweep.spec import SweepError, SweepSpec
 SPEC_FILE = "sweep.json"
 PARTS = "parts"
 TABLE = "trials.parquet"
+PART_NAME = re.compile(r"^task-(\d{6})\.parquet$")
 
 _METRIC_TYPES = {
     "cell": pa.int64(),
@@ -58,10 +64,13 @@ class SweepStore:
                 held = json.loads(record.read_text())
             except (OSError, ValueError) as error:
                 raise SweepError(f"--out {self.out}: {SPEC_FILE} cannot be read ({error})") from None
+            if not isinstance(held, dict):
+                raise SweepError(f"--out {self.out}: {record} is not a sweep's record (a JSON {type(held).__name__}, not an object)")
             if not resume:
                 raise SweepError(f"--out {self.out}: already holds a sweep; add --resume to finish it, or choose another directory")
             if held.get("digest") != spec.digest() or held.get("tasks") != tasks:
                 raise SweepError(f"--resume: {self.out} holds a different sweep (its {SPEC_FILE} does not match this file)")
+            self._check_parts(table_schema(spec.parameters), tasks)
         elif resume:
             raise SweepError(f"--resume: {self.out} holds no sweep to resume")
         elif self.out.exists() and any(self.out.iterdir()):
@@ -76,11 +85,38 @@ class SweepStore:
         record = {"spec": spec.model_dump(mode="json", by_alias=True), "digest": spec.digest(), "tasks": tasks}
         _write_atomic(self.out / SPEC_FILE, json.dumps(record, indent=1).encode())
 
+    def _part_files(self) -> dict[int, Path]:
+        """The part files by task index; SweepError naming a file in parts/ that is not one."""
+        if not self.parts.exists():
+            return {}
+        if not self.parts.is_dir():
+            raise SweepError(f"--resume: {self.parts} is not a folder")
+        found = {}
+        for path in sorted(self.parts.iterdir()):
+            if path.suffix == ".tmp":  # a part being written when the sweep was killed
+                continue
+            name = PART_NAME.match(path.name)
+            if name is None or not path.is_file():
+                raise SweepError(f"--resume: {path}: not a part of a sweep (task-NNNNNN.parquet); move it away to resume")
+            found[int(name.group(1))] = path
+        return found
+
+    def _check_parts(self, schema: pa.Schema, tasks: int) -> None:
+        """Every part is one of the sweep's tasks and readable as its rows (a damaged one would
+        fail only at the end, after the rest had run)."""
+        for index, path in self._part_files().items():
+            if index >= tasks:
+                raise SweepError(f"--resume: {path}: the sweep has {tasks} tasks, no task {index}; move it away to resume")
+            try:
+                held = pq.read_schema(path)
+            except (OSError, pa.ArrowException) as error:
+                raise SweepError(f"--resume: {path}: not a readable part ({_one_line(error)}); delete it to run its task again") from None
+            if not held.remove_metadata().equals(schema):
+                raise SweepError(f"--resume: {path}: its columns are not this sweep's; delete it to run its task again")
+
     def done(self) -> set[int]:
         """The indices of the tasks whose rows are on disk."""
-        if not self.parts.exists():
-            return set()
-        return {int(p.stem.split("-")[1]) for p in self.parts.glob("task-*.parquet")}
+        return set(self._part_files())
 
     def write(self, index: int, rows: list[dict[str, Any]], schema: pa.Schema) -> None:
         table = pa.Table.from_pylist(rows, schema=schema)
@@ -94,8 +130,8 @@ class SweepStore:
     def assemble(self, schema: pa.Schema, expected_rows: int) -> pa.Table:
         """Every part into trials.parquet, sorted by (cell, replicate); SweepError if a row is
         missing or duplicated."""
-        files = sorted(self.parts.glob("task-*.parquet"))
-        table = pa.concat_tables([pq.read_table(f, schema=schema) for f in files]) if files else schema.empty_table()
+        files = sorted(self._part_files().values())
+        table = pa.concat_tables([_read_part(f, schema) for f in files]) if files else schema.empty_table()
         table = table.sort_by([("cell", "ascending"), ("replicate", "ascending")])
         keys = set(zip(table.column("cell").to_pylist(), table.column("replicate").to_pylist()))
         if len(keys) != table.num_rows or table.num_rows != expected_rows:
@@ -104,6 +140,17 @@ class SweepStore:
             )
         pq.write_table(table, self.out / TABLE)
         return table
+
+
+def _read_part(path: Path, schema: pa.Schema) -> pa.Table:
+    try:
+        return pq.read_table(path, schema=schema)
+    except (OSError, pa.ArrowException) as error:
+        raise SweepError(f"{path}: not a readable part ({_one_line(error)}); delete it and --resume to run its task again") from None
+
+
+def _one_line(error: Exception) -> str:
+    return " ".join(str(error).split())[:200]
 
 
 def _write_atomic(path: Path, data: bytes) -> None:

@@ -312,3 +312,69 @@ def test_a_level_and_a_scene_can_be_swept(tmp_path):
     scene = {**SMALL, "scenario": {"scene": {"start": [0, 0, 0], "target": [0.5, 0.1]}}, "grid": {"cues.visual.amplitude": [3.0, 5.0]}, "seeds": 2}
     result = run_sweep(parse_sweep(scene), tmp_path / "scene", workers=1)
     assert table(tmp_path / "scene").column("cues.visual.amplitude").to_pylist() == [3.0, 3.0, 5.0, 5.0]
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A finished small sweep and its file, to damage copies of."""
+    base = tmp_path_factory.mktemp("finished")
+    sweep_file = base / "small.json"
+    sweep_file.write_text(json.dumps(SMALL))
+    run_sweep(parse_sweep(SMALL), base / "sweep", workers=1)
+    return sweep_file, base / "sweep"
+
+
+def _garbage_part(out: Path) -> Path:
+    (out / "parts" / "task-000000.parquet").write_bytes(b"not parquet at all" * 10)
+    return out / "parts" / "task-000000.parquet"
+
+
+def _odd_name(out: Path) -> Path:
+    (out / "parts" / "task-abc.parquet").write_bytes((out / "parts" / "task-000001.parquet").read_bytes())
+    return out / "parts" / "task-abc.parquet"
+
+
+def _no_such_task(out: Path) -> Path:
+    (out / "parts" / "task-000099.parquet").write_bytes((out / "parts" / "task-000001.parquet").read_bytes())
+    return out / "parts" / "task-000099.parquet"
+
+
+def _other_columns(out: Path) -> Path:
+    import pyarrow as pa
+
+    pq.write_table(pa.table({"x": [1, 2]}), out / "parts" / "task-000002.parquet")
+    return out / "parts" / "task-000002.parquet"
+
+
+def _record_a_list(out: Path) -> Path:
+    (out / "sweep.json").write_text("[1, 2]")
+    return out / "sweep.json"
+
+
+@pytest.mark.parametrize(
+    "damage, said",
+    [
+        (_garbage_part, "not a readable part"),
+        (_odd_name, "not a part of a sweep (task-NNNNNN.parquet)"),
+        (_no_such_task, "the sweep has 8 tasks, no task 99"),
+        (_other_columns, "its columns are not this sweep's"),
+        (_record_a_list, "is not a sweep's record (a JSON list, not an object)"),
+    ],
+)
+def test_resume_over_a_damaged_directory_says_which_file_in_one_line(finished, tmp_path, damage, said):
+    """A garbage part, an oddly named one, a sweep.json that is a list: tracebacks (ArrowInvalid,
+    int('abc'), list.get) before; now one line naming the file, exit 2, and nothing run or written."""
+    import shutil
+
+    sweep_file, original = finished
+    out = tmp_path / "sweep"
+    shutil.copytree(original, out)
+    (out / "trials.parquet").unlink()  # as a killed sweep leaves it
+    damaged = damage(out)
+    before = sorted((p.relative_to(out), p.stat().st_mtime_ns) for p in out.rglob("*"))
+    result = bindbot("sweep", str(sweep_file), "--out", str(out), "--resume", "--workers", "1")
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 2 and len(lines) == 1, result.stderr
+    assert lines[0].startswith("bindbot: error: ") and str(damaged) in lines[0] and said in lines[0], lines
+    assert "Traceback" not in result.stderr
+    assert sorted((p.relative_to(out), p.stat().st_mtime_ns) for p in out.rglob("*")) == before
