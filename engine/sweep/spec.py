@@ -9,16 +9,22 @@ many seeds per cell.
   (a closed-loop paper layout), ``{"level": NAME}`` (a built-in game level, the robot sent off at
   once), or ``{"scene": {"start": [x, y, heading_deg], "target": [x, y], "obstacles": [[x, y, w, h], ...]}}``
   (as ``bindbot run`` takes them).
-* ``grid``: parameter name -> a list of values or ``{"from", "to", "steps"}``. A name is a
-  declared timing parameter (``visual_delay_s``, ``proprio_delay_s``, ``window_s``, checked
-  against its declared range) or any numeric parameter of the model by its dotted name
-  (``cues.visual.amplitude``, ``field.tau_s``; engine/config_paths.py). The cells are every
-  combination, the first parameter varying slowest.
+* ``grid``: parameter name -> a list of values or ``{"from", "to", "steps"}``. A name is any
+  numeric parameter of the model by its dotted name (``visual_delay_s``, ``cues.visual.amplitude``,
+  ``field.tau_s``; engine/config_paths.py), each declared with its range in engine/params.py
+  (``DECLARED``). The cells are every combination, the first parameter varying slowest.
+* every grid value is checked twice before anything runs: ``parse_sweep`` against its declared
+  range (a list's every value, a range's ``from`` and ``to``), ``check_values`` by building the
+  trial the run builds (engine/sweep/tasks.py ``start_trial``) for each value and, with more than
+  one parameter, for each cell (a combination can be refused where each value is not: ``dt`` and
+  ``field.tau_s``).
 * ``seeds``: trials per cell; ``seed``: the base seed every trial's seed derives from.
 * optional: ``duration_s`` (each trial's time limit; the scenario's own otherwise),
   ``trials_per_task`` (how many of a cell's trials one Dask task runs).
 
-A bad file is a :class:`SweepError` whose message is one line naming the field.
+A bad file is a :class:`SweepError` whose message is one line naming the field, by its exact
+path from the file's name (``fig8.json.grid.cues.nonsense``, ``fig8.json.scenario.scene.obstacles[0]``):
+``parse_sweep(data, root)`` keeps the root (``spec.source``) for the errors found later too.
 """
 
 from __future__ import annotations
@@ -27,14 +33,14 @@ import hashlib
 import itertools
 import json
 import math
+import re
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, PrivateAttr, Tag, ValidationError, field_validator, model_validator
 
-from engine.config_paths import numeric_paths, with_value
-from engine.input_errors import describe
-from engine.params import TIMING
+from engine.input_errors import describe_errors, shown
+from engine.params import DECLARED, TIMING, Param
 
 MAX_CELLS = 10_000
 MAX_TRIALS = 1_000_000
@@ -67,18 +73,21 @@ class LevelScenario(_Strict):
     level: Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9-]{0,39}$")]
 
 
+def _positive_size(obstacle: list[float]) -> list[float]:
+    # on each obstacle, so the error's path is the obstacle's own: scene.obstacles[2]
+    _, _, width, height = obstacle
+    if not (0.0 < width <= 2.0 and 0.0 < height <= 2.0):
+        raise ValueError(f"width and height must lie in (0, 2] m, got {width} x {height}")
+    return obstacle
+
+
+Obstacle = Annotated[list[Finite], Field(min_length=4, max_length=4), AfterValidator(_positive_size)]
+
+
 class SceneDescription(_Strict):
     start: Annotated[list[Finite], Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
     target: Annotated[list[Finite], Field(min_length=2, max_length=2)]
-    obstacles: Annotated[list[Annotated[list[Finite], Field(min_length=4, max_length=4)]], Field(max_length=30)] = []
-
-    @field_validator("obstacles")
-    @classmethod
-    def _positive_sizes(cls, obstacles: list[list[float]]) -> list[list[float]]:
-        for i, (_, _, width, height) in enumerate(obstacles):
-            if not (0.0 < width <= 2.0 and 0.0 < height <= 2.0):
-                raise ValueError(f"obstacles[{i}]: width and height must lie in (0, 2] m, got {width} x {height}")
-        return obstacles
+    obstacles: Annotated[list[Obstacle], Field(max_length=30)] = []
 
 
 class SceneScenario(_Strict):
@@ -111,6 +120,7 @@ GridValues = Annotated[list[Finite], Field(min_length=1, max_length=1000)] | Val
 
 class SweepSpec(_Strict):
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    _source: str = PrivateAttr("sweep")  # what errors found after parsing are rooted at
 
     schema_ref: str | None = Field(None, alias="$schema", description="optional, for editors: the schema's path")
     comment: str | None = Field(None, alias="$comment", max_length=2000, description="optional: what the sweep is for")
@@ -123,7 +133,8 @@ class SweepSpec(_Strict):
     grid: Annotated[dict[str, GridValues], Field(min_length=1, max_length=8)]
     seeds: Annotated[int, Field(ge=1, le=10_000, strict=True)]
     seed: Annotated[int, Field(ge=0, le=2**32 - 1, strict=True)] = 0
-    duration_s: Annotated[float, Field(gt=0.0, le=3600.0)] | None = None
+    # the same range as the grid's duration_s (one declaration)
+    duration_s: Annotated[float, Field(ge=DECLARED["duration_s"].low, le=DECLARED["duration_s"].high)] | None = None
     trials_per_task: Annotated[int, Field(ge=1, le=10_000, strict=True)] | None = None
 
     @field_validator("scenario", mode="before")
@@ -137,12 +148,11 @@ class SweepSpec(_Strict):
     @field_validator("grid")
     @classmethod
     def _known_parameters(cls, grid: dict[str, Any]) -> dict[str, Any]:
-        from engine.simulation import SimConfig
-
-        known = set(numeric_paths(SimConfig))
         for name in grid:
-            if name not in known:
-                raise ValueError(f"grid.{name}: not a parameter of the model (e.g. {', '.join(list(TIMING))}, cues.visual.amplitude)")
+            if name not in DECLARED:  # every numeric path of SimConfig (tests/engine/test_sweep.py)
+                # "cues.nonsense: ..." is joined to the grid's path by describe(): FILE.grid.cues.nonsense
+                what = f"{name}: not" if _DOTTED.match(name) else f"{shown(name)} is not"
+                raise ValueError(f"{what} a parameter of the model (e.g. {', '.join(list(TIMING))}, cues.visual.amplitude)")
         return grid
 
     @model_validator(mode="after")
@@ -155,6 +165,15 @@ class SweepSpec(_Strict):
         return self
 
     # ------------------------------------------------------------------ derived
+    @property
+    def source(self) -> str:
+        """The root of this spec's error paths: the file's name (``parse_sweep``'s ``root``)."""
+        return self._source
+
+    def at(self, path: str) -> str:
+        """An error path in this spec: ``at("grid.dt[0]")`` -> ``fig8.json.grid.dt[0]``."""
+        return f"{self._source}.{path}" if self._source else path
+
     @property
     def parameters(self) -> list[str]:
         return list(self.grid)
@@ -179,27 +198,76 @@ def trial_seed(base_seed: int, cell: int, replicate: int) -> int:
     return int(np.random.SeedSequence(base_seed, spawn_key=(cell, replicate)).generate_state(1)[0])
 
 
+_DOTTED = re.compile(r"^[A-Za-z_][\w]*(\.[A-Za-z_][\w]*)*$")
+
+
+def _without_scenario_tag(error: Any) -> Any:
+    """pydantic puts the scenario's kind (its tag) into the location: ('scenario', 'experiment',
+    'target_deg'). The file has no such level: scenario.target_deg."""
+    loc = tuple(error["loc"])
+    if len(loc) >= 2 and loc[0] == "scenario" and loc[1] in SCENARIO_KINDS:
+        return {**error, "loc": (loc[0], *loc[2:])}
+    return error
+
+
 def parse_sweep(data: Any, root: str = "sweep") -> SweepSpec:
-    """Validate a sweep file's JSON; a bad one raises SweepError with one line."""
+    """Validate a sweep file's JSON; a bad one raises SweepError with one line, its path rooted at
+    ``root`` (the file's name), which the spec keeps for the errors found later."""
     if not isinstance(data, dict):
         raise SweepError(f"{root}: must be a JSON object, got {type(data).__name__} {data!r:.40}")
     try:
-        return SweepSpec.model_validate(data)
+        spec = SweepSpec.model_validate(data)
     except ValidationError as error:
-        raise SweepError(describe(error, root)) from None
+        raise SweepError(describe_errors([_without_scenario_tag(e) for e in error.errors(include_url=False)], root)) from None
+    spec._source = root
+    _check_declared(spec)
+    return spec
 
 
-def check_values(spec: SweepSpec, base: Any, root: str = "sweep") -> None:
-    """Every grid value must be one the model accepts (its declared range, its dataclass's
-    checks); SweepError naming the first that is not."""
-    from engine.agent import Agent
+def _check_declared(spec: SweepSpec) -> None:
+    """Every grid value within its parameter's declared range (engine/params.py): a list's every
+    value, a range's ends (its values lie between them); a whole number where the model takes
+    only those (``field.size``: the model would run 36 and the table say 36.7)."""
+    for name, grid_values in spec.grid.items():
+        param = DECLARED[name]
+        if isinstance(grid_values, ValueRange):
+            for end, value in (("from", grid_values.start), ("to", grid_values.to)):
+                _check_value(param, value, spec.at(f"grid.{name}.{end}"))
+            if param.integer:  # whole ends, but the steps between them need not be
+                for value in grid_values.values():
+                    _check_value(param, value, spec.at(f"grid.{name}") + f" (value {value:g})")
+        else:
+            for i, value in enumerate(grid_values):
+                _check_value(param, value, spec.at(f"grid.{name}[{i}]"))
+
+
+def _check_value(param: Param, value: float, where: str) -> None:
+    try:
+        param.check(value)
+    except ValueError as error:
+        raise SweepError(f"{where}: {str(error).removeprefix(param.name + ': ')}") from None
+
+
+def check_values(spec: SweepSpec, config: Any, scene: Any) -> None:
+    """Every grid value, and every cell, must be one the model accepts: each is built as the run
+    builds a trial (the configuration through its dataclasses' checks, the simulation, its reset),
+    before anything is written or run; SweepError naming the first that is not. ``config`` and
+    ``scene``: the scenario's, which the grid's values change."""
+    from engine.sweep.tasks import cell_config, start_trial
+
+    seed = trial_seed(spec.seed, 0, 0)
+
+    def build(cell: dict[str, float], where: str) -> None:
+        try:
+            start_trial(cell_config(config, tuple(cell.items())), scene, seed)
+        except Exception as error:  # the model's own checks are ValueErrors; anything else is refused too
+            why = str(error) if isinstance(error, ValueError) else f"{type(error).__name__}: {error}"
+            raise SweepError(f"{where}: {why}") from None
 
     for name, grid_values in spec.grid.items():
+        listed = isinstance(grid_values, list)
         for i, value in enumerate(values(grid_values)):
-            where = f"{root}.grid.{name}" + (f"[{i}]" if isinstance(grid_values, list) else f" (value {value:g})")
-            try:
-                if name in TIMING:
-                    TIMING[name].check(value)
-                Agent(with_value(base, name, value))  # builds the field: every check the model makes
-            except (ValueError, ZeroDivisionError) as error:
-                raise SweepError(f"{where}: {error}") from None
+            build({name: value}, spec.at(f"grid.{name}[{i}]") if listed else spec.at(f"grid.{name}") + f" (value {value:g})")
+    if len(spec.grid) > 1:
+        for cell in spec.cells():
+            build(cell, spec.at("grid") + ": the cell " + ", ".join(f"{n} = {v:g}" for n, v in cell.items()))

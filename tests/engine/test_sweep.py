@@ -3,6 +3,7 @@ loopback, an outside `dask scheduler` / `dask worker` pair, kill-and-resume, a w
 mid-sweep, and bad sweep files."""
 
 import json
+import math
 import os
 import signal
 import socket
@@ -84,8 +85,13 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+# this checkout's code, whichever checkout the installed bindbot script points at
+ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+CLI = [sys.executable, "-m", "app.cli"]
+
+
 def bindbot(*args: str, **kwargs) -> subprocess.CompletedProcess:
-    return subprocess.run([str(BIN / "bindbot"), *args], capture_output=True, text=True, timeout=300, cwd=ROOT, **kwargs)
+    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=300, cwd=ROOT, env=ENV, **kwargs)
 
 
 def test_an_outside_dask_scheduler_and_worker(reference, tmp_path):
@@ -95,11 +101,13 @@ def test_an_outside_dask_scheduler_and_worker(reference, tmp_path):
         [str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+        env=ENV,
     )
     worker = subprocess.Popen(
         [str(BIN / "dask"), "worker", address, "--nthreads", "1", "--no-dashboard", "--nworkers", "1"],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+        env=ENV,
     )
     try:
         sweep_file = tmp_path / "small.json"
@@ -126,11 +134,12 @@ def test_killed_and_resumed_equals_uninterrupted(tmp_path):
     sweep_file.write_text(json.dumps(spec))
     out = tmp_path / "killed"
     process = subprocess.Popen(
-        [str(BIN / "bindbot"), "sweep", str(sweep_file), "--out", str(out), "--workers", "2"],
+        [*CLI, "sweep", str(sweep_file), "--out", str(out), "--workers", "2"],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         start_new_session=True,  # its own process group: the kill takes the workers too
         cwd=ROOT,
+        env=ENV,
     )
     parts = out / "parts"
     deadline = time.monotonic() + 120
@@ -183,29 +192,101 @@ def test_a_sweep_refuses_to_overwrite_or_resume_the_wrong_one(tmp_path):
 @pytest.mark.parametrize(
     "content, named",
     [
-        ("{not json", "not valid JSON"),
-        ({**SMALL, "grid": {"visual_delay_s": [0.0, 9.0]}}, "grid.visual_delay_s[1]: visual_delay_s: must lie in 0..3 s"),
-        ({**SMALL, "grid": {"cues.visual.width_deg": {"from": -1, "to": 1, "steps": 3}}}, "grid.cues.visual.width_deg (value -1)"),
-        ({**SMALL, "grid": {"cues.nonsense": [1.0]}}, "grid.cues.nonsense: not a parameter of the model"),
-        ({**SMALL, "grid": {"window_s": {"from": 0.1, "to": 0.5, "steps": 1}}}, "grid.window_s.steps"),
-        ({**SMALL, "scenario": {"experiment": "heading"}}, "scenario.experiment"),
-        ({**SMALL, "scenario": {"level": "no-such-level"}}, "scenario.level: unknown level 'no-such-level'"),
-        ({**SMALL, "scenario": {"experiment": "obstacle", "level": "free-play"}}, "exactly one of"),
-        ({**SMALL, "scenario": {"scene": {"target": [0.5, 0.5], "obstacles": [[0.0, 0.0, 0.1, 0.1]]}}}, "obstacle #1: overlaps the start"),
-        ({**SMALL, "seeds": 0}, "seeds"),
-        ({**SMALL, "surprise": 1}, "surprise: is not a known field"),
-        ([1, 2], "must be a JSON object"),
+        # what follows the file's name: the exact path in the file, then the message
+        ("{not json", ": not valid JSON"),
+        ({**SMALL, "grid": {"visual_delay_s": [0.0, 9.0]}}, ".grid.visual_delay_s[1]: must lie in 0..3 s, got 9.0"),
+        ({**SMALL, "grid": {"cues.visual.width_deg": {"from": -1, "to": 1, "steps": 3}}}, ".grid.cues.visual.width_deg.from: must lie in 0.1..180 deg, got -1.0"),
+        # every grid value against its declaration (engine/params.py), before anything runs: these
+        # ran, and failed inside the workers after sweep.json and parts/ were written (mass -1 in
+        # pymunk's C code, killing the workers)
+        ({**SMALL, "grid": {"robot.mass": [-1.0]}}, ".grid.robot.mass[0]: must lie in 0.001..100 kg, got -1.0"),
+        ({**SMALL, "grid": {"robot.wheel_radius": [0.02, 0]}}, ".grid.robot.wheel_radius[1]: must lie in 0.001..0.5 m, got 0.0"),
+        ({**SMALL, "grid": {"robot.encoder_steps_per_rev": [0]}}, ".grid.robot.encoder_steps_per_rev[0]: must be a whole number in 1..100000, got 0.0"),
+        ({**SMALL, "grid": {"noise.ir_failure_prob": [5]}}, ".grid.noise.ir_failure_prob[0]: must lie in 0..1, got 5.0"),
+        ({**SMALL, "grid": {"noise.camera_failure_prob": {"from": 0, "to": 2, "steps": 3}}}, ".grid.noise.camera_failure_prob.to: must lie in 0..1, got 2.0"),
+        # values that scale the work have a bound: dt 1e-7 kept the pre-run check busy for ever, dt
+        # 1e-5 made every trial ~2000 times as long
+        ({**SMALL, "grid": {"dt": [0.02, 1e-7]}}, ".grid.dt[1]: must lie in 0.001..0.1 s, got 1e-07"),
+        ({**SMALL, "grid": {"dt": {"from": 1e-5, "to": 0.02, "steps": 2}}}, ".grid.dt.from: must lie in 0.001..0.1 s, got 1e-05"),
+        ({**SMALL, "grid": {"field.tau_s": [0.1, 1000.0]}}, ".grid.field.tau_s[1]: must lie in 0.001..1 s, got 1000.0"),
+        # a trial's time limit: the grid had no cap, the top-level one 3600 s
+        ({**SMALL, "grid": {"duration_s": [5.0, 1e9]}}, ".grid.duration_s[1]: must lie in 0.001..3600 s, got 1000000000.0"),
+        ({**SMALL, "duration_s": 3601}, ".duration_s: must be 3600.0 or less"),
+        ({**SMALL, "duration_s": 0}, ".duration_s: must be 0.001 or more"),
+        # integer parameters take whole numbers only: 36.7 ran as 36 and was recorded as 36.7, and
+        # 0.5 was refused as "got 0"
+        ({**SMALL, "grid": {"field.size": [36, 36.7]}}, ".grid.field.size[1]: must be a whole number in 2..720, got 36.7"),
+        ({**SMALL, "grid": {"field.size": [0.5]}}, ".grid.field.size[0]: must be a whole number in 2..720, got 0.5"),
+        ({**SMALL, "grid": {"field.size": {"from": 30, "to": 36, "steps": 5}}}, ".grid.field.size (value 31.5): must be a whole number in 2..720, got 31.5"),
+        ({**SMALL, "grid": {"robot.encoder_steps_per_rev": [999.5]}}, ".grid.robot.encoder_steps_per_rev[0]: must be a whole number in 1..100000, got 999.5"),
+        # in range, but a trial the model refuses: built as the run builds it
+        ({**SMALL, "grid": {"cues.visual.amplitude": [4.0, 0.0]}}, ".grid.cues.visual.amplitude[1]: cues: two agreeing cues form no peak"),
+        ({**SMALL, "grid": {"field.h": {"from": -100, "to": -5, "steps": 2}}}, ".grid.field.h (value -100): cues: two agreeing cues form no peak"),
+        # each value fine, a cell not
+        ({**SMALL, "grid": {"dt": [0.01, 0.05], "field.tau_s": [0.04, 0.1]}}, ".grid: the cell dt = 0.05, field.tau_s = 0.04: dt: must be smaller than the field's tau"),
+        ({**SMALL, "grid": {"cues.nonsense": [1.0]}}, ".grid.cues.nonsense: not a parameter of the model"),
+        ({**SMALL, "grid": {"window_s": {"from": 0.1, "to": 0.5, "steps": 1}}}, ".grid.window_s.steps: must be 2 or more"),
+        ({**SMALL, "scenario": {"experiment": "heading"}}, ".scenario.experiment: must be 'obstacle' or 'validation'"),
+        ({**SMALL, "scenario": {"experiment": "obstacle", "target_deg": 30}}, ".scenario.target_deg: only the validation layout"),
+        ({**SMALL, "scenario": {"experiment": "validation", "target_deg": 400}}, ".scenario.target_deg: must be 180.0 or less"),
+        ({**SMALL, "scenario": {"level": "no-such-level"}}, ".scenario.level: unknown level 'no-such-level'"),
+        ({**SMALL, "scenario": {"experiment": "obstacle", "level": "free-play"}}, ".scenario: give exactly one of"),
+        # the arm's level ran the e-puck on its table, without a word
+        ({**SMALL, "scenario": {"level": "grasp-the-toy"}}, ".scenario.level: 'grasp-the-toy' is a level for the arm (body: arm); a sweep runs the e-puck"),
+        ({**SMALL, "scenario": {"scene": {"target": [0.5, 0.5], "obstacles": [[0.0, 0.0, 0.1, 0.1]]}}}, ".scenario.scene.obstacles[0]: overlaps the start"),
+        ({**SMALL, "scenario": {"scene": {"target": [0.6, 0.6], "obstacles": [[1, 1, 0.1, 0.1], [0.3, 0.3, 0, 0.1]]}}}, ".scenario.scene.obstacles[1]: width and height"),
+        ({**SMALL, "scenario": {"scene": {"start": [0, 0, 0]}}}, ".scenario.scene.target: is required"),
+        ({**SMALL, "seeds": 0}, ".seeds: must be 1 or more"),
+        ({**SMALL, "surprise": 1}, ".surprise: is not a known field"),
+        ([1, 2], ": must be a JSON object"),
     ],
 )
 def test_a_bad_sweep_file_exits_2_with_one_line(tmp_path, content, named):
+    """One line, its path exact and rooted at the file's name (it was doubled, grid.grid.cues.x and
+    obstacles.obstacles[0], or rooted at 'sweep.' for the values checked after parsing)."""
     sweep_file = tmp_path / "bad.json"
     sweep_file.write_text(content if isinstance(content, str) else json.dumps(content))
     out = tmp_path / "out"
     result = bindbot("sweep", str(sweep_file), "--out", str(out), "--workers", "1")
     assert result.returncode == 2, result.stdout + result.stderr
     lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("bindbot: error: ") and named in lines[0], lines
-    assert not out.exists() or not any(out.iterdir())  # nothing written
+    assert len(lines) == 1 and lines[0].startswith(f"bindbot: error: {sweep_file}{named}"), lines
+    assert not out.exists()  # nothing written, not even the directory
+
+
+def test_every_parameter_of_the_model_is_declared_with_its_default():
+    """What the grid may name is what is declared (engine/params.py): a new numeric parameter
+    without a declaration would not be sweepable, not unchecked."""
+    from engine.config_paths import get_value, numeric_paths
+    from engine.params import DECLARED
+    from engine.simulation import SimConfig
+
+    assert sorted(DECLARED) == sorted(numeric_paths(SimConfig))
+    for name, param in DECLARED.items():
+        assert param.name == name and param.default == get_value(SimConfig(), name), name
+
+
+def test_a_declared_range_s_ends_run_or_are_refused_before_running():
+    """Each declared parameter at both ends of its range, on the Fig. 8 layout: the pre-run check
+    refuses it in one line, or a trial runs (no value within the declarations fails only inside
+    a worker, or crashes the process as a negative mass did in pymunk)."""
+    from engine.params import DECLARED
+    from engine.sweep import prepare_sweep
+    from engine.sweep.tasks import cell_config, start_trial
+
+    for name, param in DECLARED.items():
+        for value in (param.low, param.high):
+            if not math.isfinite(value):
+                continue
+            spec = parse_sweep({**SMALL, "grid": {name: [value]}}, root="ends.json")
+            try:
+                prepared = prepare_sweep(spec, Path("/nonexistent/never-written"))
+            except SweepError as error:
+                assert str(error).startswith(f"ends.json.grid.{name}[0]: "), error
+                continue
+            sim = start_trial(cell_config(prepared.scenario.config, ((name, value),)), prepared.scenario.scene, seed=1)
+            for _ in range(25):
+                sim.advance()
 
 
 def test_bad_options_exit_2_with_one_line(tmp_path):
@@ -231,3 +312,69 @@ def test_a_level_and_a_scene_can_be_swept(tmp_path):
     scene = {**SMALL, "scenario": {"scene": {"start": [0, 0, 0], "target": [0.5, 0.1]}}, "grid": {"cues.visual.amplitude": [3.0, 5.0]}, "seeds": 2}
     result = run_sweep(parse_sweep(scene), tmp_path / "scene", workers=1)
     assert table(tmp_path / "scene").column("cues.visual.amplitude").to_pylist() == [3.0, 3.0, 5.0, 5.0]
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A finished small sweep and its file, to damage copies of."""
+    base = tmp_path_factory.mktemp("finished")
+    sweep_file = base / "small.json"
+    sweep_file.write_text(json.dumps(SMALL))
+    run_sweep(parse_sweep(SMALL), base / "sweep", workers=1)
+    return sweep_file, base / "sweep"
+
+
+def _garbage_part(out: Path) -> Path:
+    (out / "parts" / "task-000000.parquet").write_bytes(b"not parquet at all" * 10)
+    return out / "parts" / "task-000000.parquet"
+
+
+def _odd_name(out: Path) -> Path:
+    (out / "parts" / "task-abc.parquet").write_bytes((out / "parts" / "task-000001.parquet").read_bytes())
+    return out / "parts" / "task-abc.parquet"
+
+
+def _no_such_task(out: Path) -> Path:
+    (out / "parts" / "task-000099.parquet").write_bytes((out / "parts" / "task-000001.parquet").read_bytes())
+    return out / "parts" / "task-000099.parquet"
+
+
+def _other_columns(out: Path) -> Path:
+    import pyarrow as pa
+
+    pq.write_table(pa.table({"x": [1, 2]}), out / "parts" / "task-000002.parquet")
+    return out / "parts" / "task-000002.parquet"
+
+
+def _record_a_list(out: Path) -> Path:
+    (out / "sweep.json").write_text("[1, 2]")
+    return out / "sweep.json"
+
+
+@pytest.mark.parametrize(
+    "damage, said",
+    [
+        (_garbage_part, "not a readable part"),
+        (_odd_name, "not a part of a sweep (task-NNNNNN.parquet)"),
+        (_no_such_task, "the sweep has 8 tasks, no task 99"),
+        (_other_columns, "its columns are not this sweep's"),
+        (_record_a_list, "is not a sweep's record (a JSON list, not an object)"),
+    ],
+)
+def test_resume_over_a_damaged_directory_says_which_file_in_one_line(finished, tmp_path, damage, said):
+    """A garbage part, an oddly named one, a sweep.json that is a list: tracebacks (ArrowInvalid,
+    int('abc'), list.get) before; now one line naming the file, exit 2, and nothing run or written."""
+    import shutil
+
+    sweep_file, original = finished
+    out = tmp_path / "sweep"
+    shutil.copytree(original, out)
+    (out / "trials.parquet").unlink()  # as a killed sweep leaves it
+    damaged = damage(out)
+    before = sorted((p.relative_to(out), p.stat().st_mtime_ns) for p in out.rglob("*"))
+    result = bindbot("sweep", str(sweep_file), "--out", str(out), "--resume", "--workers", "1")
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 2 and len(lines) == 1, result.stderr
+    assert lines[0].startswith("bindbot: error: ") and str(damaged) in lines[0] and said in lines[0], lines
+    assert "Traceback" not in result.stderr
+    assert sorted((p.relative_to(out), p.stat().st_mtime_ns) for p in out.rglob("*")) == before
