@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from app.cli.input import UsageError, check_out_dir, read_json
+from app.cli.input import UsageError, check_out_dir, check_scheduler, read_json
 
 LOG_EVERY_S = 60.0  # one progress line a minute when stderr is not a terminal
 
@@ -36,8 +36,8 @@ def _sweep(args: argparse.Namespace) -> int:
             raise UsageError("--workers: only for the local cluster, not with --scheduler")
         if not 1 <= args.workers <= 256:
             raise UsageError(f"--workers: must lie in 1..256, got {args.workers}")
-    if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")):
-        raise UsageError(f"--scheduler: a Dask address such as tcp://HOST:PORT, got {args.scheduler!r}")
+    if args.scheduler is not None:
+        check_scheduler(args.scheduler)
     try:
         spec = parse_sweep(read_json(args.file), root=str(args.file))
         # every value and cell built as a trial is, the directory: all before anything is written
