@@ -561,3 +561,16 @@ def test_the_childs_page_loads_nothing_from_elsewhere_and_runs_under_its_csp(ser
         page.locator("#done").wait_for(state="hidden")
         assert page.requests and all(url.startswith((server.url, server.ws_url, "data:")) for url in page.requests), page.requests
         assert page.errors == []  # a CSP violation is a console error
+
+
+# ---------------------------------------------------------------------------------- the head
+def test_an_empty_sticker_list_leaves_no_gap_under_a_title_of_two_lines(server):
+    """A phone held upright, a code that is not open: the title wraps to two lines and the bar
+    follows it at once (no empty row of stickers between them)."""
+    with child_page(360, 640, mobile=True) as page:
+        page.goto(f"{server.url}/play/ZZZZZZZZ")
+        page.wait_for_selector("#closed-note:visible")
+        title, bar = box(page, "#title"), box(page, "#countdown")
+        assert title["height"] > 40  # two lines
+        gap = bar["y"] - (title["y"] + title["height"])
+        assert gap <= 12, gap  # the head's row gap, no more
