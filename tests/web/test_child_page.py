@@ -563,7 +563,54 @@ def test_the_childs_page_loads_nothing_from_elsewhere_and_runs_under_its_csp(ser
         assert page.errors == []  # a CSP violation is a console error
 
 
-# ---------------------------------------------------------------------------------- the head
+# ---------------------------------------------------------------------------------- notes on small screens
+CONTROLS = ("#star", "#block", "#bin", "#undo", "#go", "#stop", "#again")
+
+
+def note_inside(page) -> dict:
+    """The status note: shown, and wholly inside the viewport (and nothing scrolls)."""
+    note = box(page, "#closed-note")
+    assert inside_viewport(page, note), (page.viewport_size, note, page.inner_text("#closed-text"))
+    text = box(page, "#closed-text")
+    assert inside_viewport(page, text) and text["y"] + text["height"] <= note["y"] + note["height"] + 0.5, (note, text)
+    scroll = page.evaluate("[document.scrollingElement.scrollHeight, innerHeight, document.scrollingElement.scrollWidth, innerWidth]")
+    assert scroll[0] <= scroll[1] + 1 and scroll[2] <= scroll[3] + 1, scroll
+    return note
+
+
+NOTE_VIEWPORTS = {"phone-sideways": (640, 360), "phone": (360, 640), "phone-landscape": (844, 390), "tablet": (768, 1024), "desktop": (1366, 768)}
+
+
+@pytest.mark.parametrize("name", list(NOTE_VIEWPORTS))
+def test_every_note_fits_inside_the_screen(server, session, name):
+    """The end ("All done"), a rest (abandoned) and a code that is not open: each note wholly
+    inside the viewport, nothing scrolls, the controls still on the screen (off)."""
+    width, height = NOTE_VIEWPORTS[name]
+    mobile = name != "desktop"
+    with child_page(width, height, mobile=mobile) as page:
+        page.goto(f"{server.url}/play/ZZZZZZZZ")
+        page.wait_for_selector("#closed-note:visible")
+        assert "new code" in page.inner_text("#closed-text")
+        note_inside(page)
+        if name == "phone-sideways":
+            page.screenshot(path=str(SHOTS / "child-phone-sideways-not-open.png"))
+    for why, body, words in (("ended", {}, "All done"), ("abandoned", {"settings": {"idle_s": 10}}, "rest")):
+        s = session(level="reach-the-star", **body)
+        with child_page(width, height, mobile=mobile) as page:
+            open_play(page, server, s)
+            if why == "ended":
+                server.client.post(f"/api/sessions/{s['id']}/end")
+            else:
+                server.app.state.live.get(s["id"]).last_activity -= 100.0
+            page.wait_for_selector("#closed-note:visible", timeout=15_000)
+            assert words in page.inner_text("#closed-text")
+            note_inside(page)
+            for control in CONTROLS:
+                b = box(page, control)
+                assert inside_viewport(page, b), (control, b)
+            assert page.errors == []
+
+
 def test_an_empty_sticker_list_leaves_no_gap_under_a_title_of_two_lines(server):
     """A phone held upright, a code that is not open: the title wraps to two lines and the bar
     follows it at once (no empty row of stickers between them)."""
