@@ -539,6 +539,8 @@ const Arena = (() => {
 
   // A socket that delivers hello / frame / settings / next / closed / reply messages to
   // callbacks and reconnects calmly (not after "closed" or "next": that session is over).
+  // `down(event)` is told each time the connection is lost and will be tried again (the server
+  // went away, or the network); the next `hello` says it is back.
   function stream(url, handlers) {
     let socket = null, stopped = false, ref = 0;
     const pending = new Map();
@@ -561,7 +563,9 @@ const Arena = (() => {
         for (const done of pending.values()) done({ type: "error", error: "not connected" });
         pending.clear();
         if (event.code >= 4000) { stopped = true; handlers.refused && handlers.refused(event); return; }
-        if (!stopped) setTimeout(open, 1500);
+        if (stopped) return;
+        handlers.down && handlers.down(event);
+        setTimeout(open, 1500);
       };
     }
     open();

@@ -14,7 +14,7 @@
     info: null, frame: null, view: null, link: null, generation: 0, seenFrame: false,
     settings: { ...DEFAULTS }, attemptS: 60, plan: null,
     stickers: { before: 0, earned: new Set() }, undo: [], pendingPlaced: [],
-    closed: null, shownFor: null, transition: null, opener: null, queue: Promise.resolve(),
+    closed: null, offline: false, shownFor: null, transition: null, opener: null, queue: Promise.resolve(),
     sounds: Sounds.played, spoken: Sounds.spoken,
   };
   Object.defineProperty(state, "bumpMarks", { get: () => (state.view ? state.view.bumpMarks : []) });
@@ -41,6 +41,8 @@
   }
 
   function notOpen() {
+    state.offline = false;
+    main.classList.remove("offline");
     $("title").textContent = "This game is not open right now";
     state.closed = state.closed || "not-open";
     main.classList.add("not-open");
@@ -78,6 +80,7 @@
     const proto = location.protocol === "https:" ? "wss" : "ws";
     state.link = Arena.stream(`${proto}://${location.host}/ws/play/${encodeURIComponent(code)}`, {
       hello: mine((hello) => {
+        cameBack();
         if (hello.settings) applySettings(hello.settings);
         if (hello.attempt_s) state.attemptS = Number(hello.attempt_s);
         if ("plan" in hello) state.plan = hello.plan;
@@ -87,7 +90,33 @@
       next: mine(onNext),
       closed: mine(onClosed),
       refused: mine(() => { if (!state.transition && !state.closed) notOpen(); }),
+      down: mine(goneAway),
     });
+  }
+
+  // The connection is lost (the server went away, or the network): say so calmly, and nothing
+  // can be pressed until it is back (the socket keeps trying); the next hello brings it back.
+  const OFFLINE_TEXT = "Waiting for the game to come back…";
+  function goneAway() {
+    if (state.closed || state.transition || state.offline) return;
+    state.offline = true;
+    main.classList.add("offline");
+    drag = null;
+    if (state.view) state.view.dragging = null;
+    if (card.open) card.close();
+    showNote(OFFLINE_TEXT);
+    say(OFFLINE_TEXT, false);
+    setEnabled(false);
+  }
+  function cameBack() {
+    if (!state.offline) return;
+    state.offline = false;
+    main.classList.remove("offline");
+    if (state.closed) return;
+    $("closed-note").hidden = true;
+    setEnabled(true);
+    if (state.frame) update(state.frame);
+    say("The game is back.", false);
   }
 
   function applySettings(settings) {
@@ -134,6 +163,8 @@
       return;
     }
     state.closed = message.why || "ended";
+    state.offline = false;
+    main.classList.remove("offline");
     if (card.open) card.close();
     const text = {
       abandoned: "Time for a rest. See you soon!",
@@ -171,7 +202,7 @@
   }
 
   function update(frame) {
-    if (state.closed) return;
+    if (state.closed || state.offline) return;
     const running = frame.state === "running";
     $("go").disabled = running;
     $("stop").disabled = !running;
@@ -295,9 +326,11 @@
     if (!state.link) return { type: "error" };
     const answer = await state.link.send(command);
     if (answer.type === "refused") { Sounds.play("refuse"); say("That does not work. Try another way."); }
-    else if (answer.type === "error") say("Let's try that another way.", false);
+    else if (answer.type === "error") say(failed(answer), false);
     return answer;
   }
+  // what a command that could not be done says (not the layout's "no": that is `refused`)
+  const failed = (answer) => (answer.error === "not connected" || state.offline ? OFFLINE_TEXT : "Let's try that another way.");
 
   function itemsNow() {
     const frameItems = state.frame ? state.frame.items : state.info.level.items.map((item, i) => ({ id: i + 1, ...item }));
@@ -359,6 +392,7 @@
   async function placeAt(kind, spots, { focusArena = false } = {}) {
     for (const [x, y] of spots.slice(0, 12)) {
       const answer = await state.link.send(placeCommand(kind, x, y));
+      if (answer.type === "error") { say(failed(answer), false); return false; }  // not connected, or the records cannot be written
       if (answer.type === "ack") {
         const item = placed(answer);
         if (item) {
@@ -372,7 +406,6 @@
         if (focusArena) canvas.focus();
         return true;
       }
-      if (answer.type !== "refused") break; // not connected, or the records cannot be written
     }
     Sounds.play("refuse");
     say("There is no room for another one.");
@@ -438,7 +471,7 @@
   };
 
   function onTray(event) {
-    if (event.currentTarget.disabled || state.closed) return;
+    if (event.currentTarget.disabled || state.closed || state.offline) return;
     drag = { kind: event.currentTarget.dataset.kind, pointerId: event.pointerId, startX: event.clientX, startY: event.clientY, moved: false, fromTray: true };
     Sounds.say(event.currentTarget.dataset.say);
     event.preventDefault();
@@ -449,7 +482,7 @@
   $("block").addEventListener("click", (e) => { if (e.detail === 0) placeSomewhere("box", { focusArena: true }); });
 
   canvas.addEventListener("pointerdown", (event) => {
-    if (state.closed || !state.view) return;
+    if (state.closed || state.offline || !state.view) return;
     const [x, y] = state.view.world(event.clientX, event.clientY);
     const item = state.view.itemAt(x, y);
     if (!item) return;
@@ -490,7 +523,7 @@
 
   // keyboard on the arena: N chooses the next piece, arrows move it, Delete takes it away
   canvas.addEventListener("keydown", (event) => {
-    if (state.closed || !state.view) return;
+    if (state.closed || state.offline || !state.view) return;
     const view = state.view;
     const items = (state.frame ? state.frame.items : []).filter((i) => !i.collected);
     const choose = (item) => { view.selected = item ? item.id : null; if (item) Sounds.say(item.kind === "target" ? "Star" : "Block"); };

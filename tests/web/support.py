@@ -47,15 +47,16 @@ def ask(client, session_id: int, what: str = "snapshot"):
 
 
 class LiveServer:
-    def __init__(self, settings: Settings) -> None:
+    def __init__(self, settings: Settings, port: int = 0) -> None:
         # the listening socket is bound here, on a port the kernel picks, and handed to uvicorn:
         # no gap between choosing a free port and binding it in which a test running beside this
         # one (make test runs two at a time) could take it. IPPROTO_TCP, as getaddrinfo gives:
         # asyncio sets TCP_NODELAY only on connections whose socket says so (proto 0 left
-        # Nagle on: ~40 ms stalls on small WebSocket messages)
+        # Nagle on: ~40 ms stalls on small WebSocket messages). ``port``: a given one instead (a
+        # server started again where a stopped one was, for the pages' reconnects)
         self.socket = socket.socket(socket.AF_INET, socket.SOCK_STREAM, socket.IPPROTO_TCP)
         self.socket.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        self.socket.bind(("127.0.0.1", 0))
+        self.socket.bind(("127.0.0.1", port))
         self.port = self.socket.getsockname()[1]
         self.app = create_app(settings)
         config = uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="warning", **uvicorn_options())

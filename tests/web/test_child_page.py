@@ -10,12 +10,15 @@ The viewport tests write the README's screenshots (browser_support.SHOTS)."""
 from __future__ import annotations
 
 import math
+import socket
+import threading
 import time
 
 import pytest
 
+from app.web.main import Settings
 from browser_support import SHOTS, browser_page, client_point, drag, needs_chromium
-from support import add_therapist, live_server
+from support import LiveServer, add_therapist, live_server
 
 pytestmark = needs_chromium
 
@@ -621,3 +624,156 @@ def test_an_empty_sticker_list_leaves_no_gap_under_a_title_of_two_lines(server):
         assert title["height"] > 40  # two lines
         gap = bar["y"] - (title["y"] + title["height"])
         assert gap <= 12, gap  # the head's row gap, no more
+
+
+# ---------------------------------------------------------------------------------- the server goes away
+OFFLINE = "Waiting for the game to come back"
+
+
+def test_the_server_going_away_says_so_turns_the_controls_off_and_a_restart_says_the_code_is_gone(tmp_path):
+    """The server stops under an open page (running): the page says calmly that it waits for the
+    game (on the screen and in the live region), every control is off, and a tap that still got
+    through says the same, never "no room". The server starts again (the same port and records):
+    the play code died with the session, so the page says to ask for a new code."""
+    url = f"sqlite:///{tmp_path / 'away.db'}"
+    add_therapist(url, "ana")
+    server = LiveServer(Settings(database_url=url)).start()
+    again = None
+    try:
+        client = server.login("ana")
+        s = client.post("/api/sessions", json={"level": "reach-the-star"}).json()
+        client.close()
+        with child_page(390, 844, mobile=True) as page:
+            open_play(page, server, s)
+            page.tap("#go")
+            page.wait_for_function("window.bindbot.frame.state === 'running'")
+            server.stop()
+            page.wait_for_selector("#closed-note:visible", timeout=15_000)
+            assert OFFLINE in page.inner_text("#closed-text")
+            assert OFFLINE in page.inner_text("#say")
+            assert page.evaluate("window.bindbot.offline") is True and page.evaluate("window.bindbot.closed") is None
+            for control in CONTROLS:
+                assert page.locator(control).is_disabled(), control
+            note_inside(page)
+            # a tap that gets through anyway (a button turned back on): it says it is waiting, not "no room"
+            page.evaluate("document.getElementById('star').disabled = false")
+            page.focus("#star")
+            page.keyboard.press("Enter")
+            page.wait_for_timeout(500)
+            assert "no room" not in page.inner_text("#say") and OFFLINE in page.inner_text("#say")
+            page.evaluate("document.getElementById('star').disabled = true")
+            again = LiveServer(Settings(database_url=url), port=server.port).start()
+            page.wait_for_function("document.getElementById('closed-text').textContent.includes('new code')", timeout=15_000)
+            assert page.evaluate("window.bindbot.offline") is False and page.evaluate("window.bindbot.closed") == "not-open"
+            for control in CONTROLS:
+                assert page.locator(control).is_disabled(), control
+            assert [e for e in page.errors if "ERR_CONNECTION_REFUSED" not in e and "WebSocket" not in e] == []
+    finally:
+        server.stop()
+        if again:
+            again.stop()
+
+
+class CutProxy:
+    """A TCP forwarder to a server that can be cut (every connection closed, new ones refused:
+    the network or the server gone, as the page sees it) and mended on the same port."""
+
+    def __init__(self, target_port: int) -> None:
+        self.target, self.port, self.listener = target_port, 0, None
+        self.connections: list[socket.socket] = []
+        self.lock = threading.Lock()
+        self.mend()
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    def mend(self) -> None:
+        listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        listener.bind(("127.0.0.1", self.port))
+        listener.listen(64)
+        self.port, self.listener = listener.getsockname()[1], listener
+        threading.Thread(target=self._accept, args=(listener,), daemon=True).start()
+
+    def _accept(self, listener: socket.socket) -> None:
+        while True:
+            try:
+                near, _ = listener.accept()
+            except OSError:
+                return
+            try:
+                far = socket.create_connection(("127.0.0.1", self.target))
+            except OSError:
+                near.close()
+                continue
+            with self.lock:
+                self.connections += [near, far]
+            for a, b in ((near, far), (far, near)):
+                threading.Thread(target=self._pump, args=(a, b), daemon=True).start()
+
+    @staticmethod
+    def _pump(a: socket.socket, b: socket.socket) -> None:
+        try:
+            while data := a.recv(65536):
+                b.sendall(data)
+        except OSError:
+            pass
+        finally:
+            for end in (a, b):
+                try:
+                    end.shutdown(socket.SHUT_RDWR)
+                except OSError:
+                    pass
+
+    def cut(self) -> None:
+        try:
+            self.listener.shutdown(socket.SHUT_RDWR)
+        except OSError:
+            pass
+        self.listener.close()
+        with self.lock:
+            for connection in self.connections:
+                try:
+                    connection.shutdown(socket.SHUT_RDWR)
+                except OSError:
+                    pass
+                connection.close()
+            self.connections.clear()
+
+
+def test_a_lost_connection_waits_calmly_and_the_game_comes_back_when_it_does(server, session):
+    """A phone held sideways loses its connection while the robot drives: the note says it waits
+    (inside the screen), the controls are off; the connection comes back: the note goes, the
+    controls are on again, and a star tapped in is placed."""
+    s = session(level="reach-the-star")
+    proxy = CutProxy(server.port)
+    try:
+        with child_page(640, 360, mobile=True) as page:
+            page.goto(f"{proxy.url}/play/{s['code']}")
+            page.wait_for_function("window.bindbot && window.bindbot.frame !== null")
+            page.tap("#go")
+            page.wait_for_function("window.bindbot.frame.state === 'running'")
+            proxy.cut()
+            page.wait_for_selector("#closed-note:visible", timeout=15_000)
+            assert OFFLINE in page.inner_text("#closed-text") and OFFLINE in page.inner_text("#say")
+            for control in CONTROLS:
+                assert page.locator(control).is_disabled(), control
+            note_inside(page)
+            page.screenshot(path=str(SHOTS / "child-phone-sideways-offline.png"))
+            page.wait_for_timeout(2000)  # the page keeps trying, refused: still waiting
+            assert page.locator("#closed-note").is_visible()
+            proxy.mend()
+            page.wait_for_selector("#closed-note", state="hidden", timeout=15_000)
+            assert page.evaluate("window.bindbot.offline") is False and page.evaluate("window.bindbot.closed") is None
+            assert "back" in page.inner_text("#say")
+            page.wait_for_selector("#star:enabled")
+            for control in ("#star", "#block", "#bin", "#again"):
+                assert page.locator(control).is_enabled(), control
+            before = len(items(page))
+            page.tap("#star")
+            page.wait_for_function(f"window.bindbot.frame.items.length === {before + 1}")
+            assert_fits(page)
+            assert [e for e in page.errors if "ERR_CONNECTION" not in e and "WebSocket" not in e] == []
+    finally:
+        proxy.cut()
