@@ -533,3 +533,14 @@ def test_the_logged_in_page_runs_under_its_content_security_policy(database):
         page.locator("#viewer-body img").wait_for()
         page.wait_for_timeout(500)
         assert violations == []
+
+
+def test_the_page_has_its_own_icon_and_asks_for_no_favicon(database):
+    """<link rel=icon href="data:,"> as the child's page: no /favicon.ico 404 in the console."""
+    with live_server(database) as server, browser_page(1280, 900) as page:
+        log_in(page, server)
+        page.wait_for_timeout(500)
+        # the one console error left is the logged-out page's /api/me (401) before the login
+        assert [e for e in page.errors if "401" not in e] == [], page.errors
+        assert not [url for url in page.requests if "favicon" in url], page.requests
+        assert page.get_attribute("link[rel=icon]", "href") == "data:,"
