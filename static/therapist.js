@@ -8,7 +8,7 @@
   const PLAN_MAX = 10;
   const TIMING = [["vd", "visual_delay_s"], ["pd", "proprio_delay_s"], ["win", "window_s"]];
   const state = {
-    me: null, live: null, link: null, view: null, frame: null, hellos: 0, ended: false,
+    me: null, loggedOut: false, live: null, link: null, view: null, frame: null, hellos: 0, ended: false,
     seen: new Set(), attemptS: null, plan: null, planSummary: null,
     profiles: [], levels: [], declarations: [], compare: null, compareViews: [],
   };
@@ -77,6 +77,8 @@
       throw new ApiError("The server cannot be reached: check the connection and try again.", 0, null, null);
     }
     const data = response.headers.get("content-type")?.includes("json") ? await response.json().catch(() => null) : null;
+    // logged in a moment ago, refused now: the login has lapsed (a server restart forgets every login)
+    if (response.status === 401 && state.me && path !== "/api/login") loggedOut(false);
     if (!response.ok) { const field = fieldOf(data); throw new ApiError(readable(data, response, field), response.status, field, data); }
     return data;
   }
@@ -125,7 +127,29 @@
     }
     if (control && !control.closest("[hidden]")) fieldError(control, error.message);
     else fallback.textContent = JARGON.test(error.message) ? "That was not accepted: check the values and try again." : error.message;
-    if (error.status === 401 && !$("login-box").contains(fallback)) setTimeout(() => location.reload(), 1500);  // a lapsed login, not a wrong password
+  }
+
+  // The login has lapsed (the owner socket refused with 4401 after the server came back, or the
+  // API said 401): say so plainly, show the login box, and nothing live looks as if it runs.
+  // `restarted`: the socket had lost the server before it was refused, so the server restarted.
+  function loggedOut(restarted) {
+    const text = `You have been logged out (${restarted ? "the server restarted" : "the server restarted, or the login expired"}). Log in again.`;
+    if (state.loggedOut && !restarted) return;
+    state.loggedOut = true;
+    if (state.link) state.link.close();
+    $("login-lapsed").textContent = text;
+    $("login-lapsed").hidden = false;
+    $("login-box").hidden = false;
+    if (state.live) {
+      $("live-controls").disabled = true;
+      $("live").classList.add("ended");
+      $("live-state").textContent = "not known (logged out)";
+      $("live-left").textContent = "–";
+      $("live-error").textContent = "";
+      $("live-link").textContent = text;
+    }
+    $("login-box").scrollIntoView({ block: "start" });
+    $("username").focus({ preventScroll: true });
   }
 
   // ------------------------------------------------------------------ log in, the lists
@@ -164,7 +188,10 @@
   $("login").addEventListener("submit", async (event) => {
     event.preventDefault();
     clearErrors($("login"));
-    try { await api("POST", "/api/login", { username: $("username").value, password: $("password").value }); start(); }
+    try {
+      await api("POST", "/api/login", { username: $("username").value, password: $("password").value });
+      if (state.loggedOut) location.reload(); else start();  // after a lapse: the page afresh (the session watched may be gone)
+    }
     catch (error) { showError(error, $("login"), $("login-error")); }
   });
 
@@ -574,7 +601,7 @@
     const open = () => {
       const socket = new WebSocket(`${proto}://${location.host}/ws/sessions/${id}`);
       link.socket = socket;
-      socket.onopen = () => { if (state.link === link) $("live-link").textContent = ""; };
+      socket.onopen = () => { if (state.link === link && !state.loggedOut) $("live-link").textContent = ""; };
       socket.onmessage = (message) => {
         let data;
         try { data = JSON.parse(message.data); } catch { return; }
@@ -590,7 +617,9 @@
         link.pending.clear();
         if (state.link !== link || link.stopped) return;
         if (event.code === 4404) { sessionEnded(); return; }
+        if (event.code === 4401) { link.stopped = true; loggedOut(!!link.dropped); return; }
         if (event.code >= 4000) { link.stopped = true; $("live-link").textContent = event.reason || "The server closed the connection."; return; }
+        link.dropped = true;
         $("live-link").textContent = "Reconnecting…";
         setTimeout(() => { if (!link.stopped && state.link === link) open(); }, 1500);
       };

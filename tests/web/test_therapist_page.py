@@ -16,7 +16,8 @@ import pytest
 
 from axe import assert_accessible
 from browser_support import SHOTS, browser_page, needs_chromium
-from support import PASSWORD, add_therapist, live_server
+from app.web.main import Settings
+from support import PASSWORD, LiveServer, add_therapist, live_server
 
 pytestmark = needs_chromium
 
@@ -544,3 +545,61 @@ def test_the_page_has_its_own_icon_and_asks_for_no_favicon(database):
         assert [e for e in page.errors if "401" not in e] == [], page.errors
         assert not [url for url in page.requests if "favicon" in url], page.requests
         assert page.get_attribute("link[rel=icon]", "href") == "data:,"
+
+
+LIVE_CONTROLS = ("#live-go", "#live-stop", "#live-reset", "#live-end", "#live-profile-select", "#live-ghost", "#vd", "#live-set-fan")
+
+
+def test_a_server_restart_logs_the_page_out_and_it_says_so_plainly(database):
+    """Logins live in the server's memory: a restart under a watched, running session logs the
+    page out. The owner socket comes back refused (4401): the page says plainly that it was logged
+    out because the server restarted, shows the login box, turns the live controls off and does
+    not call the session running; never the raw "log in first". Logging in again gives the page
+    afresh, its history saying how the session ended."""
+    server = LiveServer(Settings(database_url=database)).start()
+    again = None
+    try:
+        with browser_page(1280, 900) as page:
+            log_in(page, server)
+            session = start_on_page(page, "reach-the-star")
+            page.click("#live-go")
+            page.wait_for_function("window.bindbot.frame.state === 'running'")
+            server.stop()
+            again = LiveServer(Settings(database_url=database), port=server.port).start()
+            page.wait_for_selector("#login-box:not([hidden])", timeout=20_000)
+            lapsed = page.inner_text("#login-lapsed")
+            assert "logged out" in lapsed and "server restarted" in lapsed and "Log in again" in lapsed, lapsed
+            page.wait_for_timeout(300)
+            assert "log in first" not in page.inner_text("body").lower()
+            assert page.inner_text("#live-state") != "running"
+            assert page.evaluate("document.getElementById('live-controls').disabled")
+            for control in LIVE_CONTROLS:
+                assert page.locator(control).is_disabled(), control
+            assert page.evaluate("document.activeElement.id") == "username"
+            assert_accessible(page)
+            page.fill("#username", "ana")
+            page.fill("#password", PASSWORD)
+            page.click("#login button")
+            page.wait_for_selector("#app:not([hidden])")
+            page.wait_for_selector("#login-box", state="hidden")
+            page.wait_for_selector(f"#history tr[data-session='{session}'] td.state:has-text('finished')")
+            assert page.locator("#live").is_hidden()
+    finally:
+        server.stop()
+        if again:
+            again.stop()
+
+
+def test_a_lapsed_login_said_by_the_api_shows_the_login_box_at_once(database):
+    """The API answers 401 to a page that was logged in (the login dropped): the page says it
+    was logged out and shows the login box, without waiting for a reload."""
+    with live_server(database) as server, browser_page(1280, 900) as page:
+        log_in(page, server)
+        start_on_page(page, "reach-the-star")
+        page.context.clear_cookies()
+        page.fill("#child-code", "C-0001")
+        page.click("#add-child-go")
+        page.wait_for_selector("#login-box:not([hidden])", timeout=5_000)
+        assert "logged out" in page.inner_text("#login-lapsed")
+        assert page.evaluate("document.getElementById('live-controls').disabled")
+        assert page.inner_text("#live-state") != "running"
