@@ -8,7 +8,7 @@
   const PLAN_MAX = 10;
   const TIMING = [["vd", "visual_delay_s"], ["pd", "proprio_delay_s"], ["win", "window_s"]];
   const state = {
-    me: null, loggedOut: false, live: null, link: null, view: null, frame: null, hellos: 0, ended: false,
+    me: null, loggedOut: false, dragging: null, live: null, link: null, view: null, frame: null, hellos: 0, ended: false,
     seen: new Set(), attemptS: null, plan: null, planSummary: null,
     profiles: [], levels: [], declarations: [], compare: null, compareViews: [],
   };
@@ -561,6 +561,7 @@
     if (viewer.open) viewer.close();
     state.live = live; state.frame = null; state.view = null; state.hellos = 0;
     state.seen = new Set(); state.planSummary = null;
+    for (const id of Object.keys(tuning)) { clearTimeout(tuning[id].timer); delete tuning[id]; }
     state.attemptS = live.attempt_s ?? null;
     setEnded(false);
     clearErrors($("live"));
@@ -747,9 +748,34 @@
   }
   function setSliders(profile) {
     for (const [id, key] of TIMING) {
-      if (profile[key] == null || $(id) === document.activeElement && state.dragging === id) continue;
+      if (profile[key] == null || sliderInUse(id)) continue;
       $(id).value = profile[key]; $(`${id}-out`).textContent = profile[key];
     }
+  }
+
+  // A delay slider in the therapist's hands (a pointer on it, or input from the keys in the last
+  // second, or its tune not yet sent or answered) is not moved by the echoes of its own tunes.
+  // Its input is coalesced: one tune 250 ms after the last move, always with the value it ends
+  // at (60 arrow presses: one or two tunes, not 60), and never two of a slider's tunes at once.
+  const TUNE_WAIT_MS = 250, HANDS_OFF_MS = 1000;
+  const tuning = {};  // id -> {timer, sending, sent, last}
+  function sliderInUse(id) {
+    const t = tuning[id];
+    return state.dragging === id || (!!t && (t.timer != null || t.sending || performance.now() - t.last < HANDS_OFF_MS));
+  }
+  function tuneSoon(id, key) {
+    const t = (tuning[id] = tuning[id] || { timer: null, sending: false, sent: null, last: 0 });
+    t.last = performance.now();
+    clearTimeout(t.timer);
+    t.timer = setTimeout(() => { t.timer = null; tuneNow(id, key); }, TUNE_WAIT_MS);
+  }
+  async function tuneNow(id, key) {
+    const t = tuning[id], value = Number($(id).value);
+    if (!t || t.sending || t.timer != null) return;  // the answer in flight sends what the slider says then
+    t.sending = true; t.sent = value;
+    try { await command({ tune: { [key]: value } }, $(id)); }
+    finally { t.sending = false; t.last = performance.now(); }
+    if (Number($(id).value) !== t.sent && t.timer == null) tuneNow(id, key);  // moved meanwhile: its final value
   }
 
   async function command(cmd, control) {
@@ -773,9 +799,13 @@
     command({ profile: custom || name }, $("live-profile-select"));
   });
   for (const [id, key] of TIMING) {
-    $(id).addEventListener("input", () => { $(`${id}-out`).textContent = $(id).value; });
-    $(id).addEventListener("change", () => command({ tune: { [key]: Number($(id).value) } }, $(id)));
+    $(id).addEventListener("pointerdown", () => { state.dragging = id; });
+    $(id).addEventListener("input", () => { $(`${id}-out`).textContent = $(id).value; tuneSoon(id, key); });
+    $(id).addEventListener("change", () => tuneSoon(id, key));
   }
+  const letGo = () => { if (state.dragging) { const id = state.dragging; state.dragging = null; if (tuning[id]) tuning[id].last = performance.now(); } };
+  window.addEventListener("pointerup", letGo);
+  window.addEventListener("pointercancel", letGo);
   $("live-ghost").addEventListener("change", async () => {
     const name = $("live-ghost").value;
     try { const live = await api("PUT", `/api/sessions/${state.live.id}/ghost`, { profile: name || null }); clearErrors($("live-controls")); state.live.ghost = live.ghost; }

@@ -603,3 +603,31 @@ def test_a_lapsed_login_said_by_the_api_shows_the_login_box_at_once(database):
         assert "logged out" in page.inner_text("#login-lapsed")
         assert page.evaluate("document.getElementById('live-controls').disabled")
         assert page.inner_text("#live-state") != "running"
+
+
+def test_a_delay_slider_held_by_the_keyboard_is_not_moved_back_and_its_tunes_are_coalesced(database):
+    """60 ArrowRight presses on "Visual delay" (25 ms apart) while the session runs: the thumb
+    only ever moves on (the echoes of earlier tunes do not pull it back), it ends at 3.0 s, the
+    engine has 3.0 s, and a few tunes were sent, not 60."""
+    with live_server(database) as server, browser_page(1280, 1000) as page:
+        log_in(page, server)
+        session = start_on_page(page, "reach-the-star", profile="typical")
+        page.click("#live-go")
+        page.wait_for_function("window.bindbot.frame.state === 'running'")
+        assert page.input_value("#vd") == "0"
+        page.focus("#vd")
+        values = []
+        for _ in range(60):
+            page.keyboard.press("ArrowRight")
+            page.wait_for_timeout(25)
+            values.append(float(page.input_value("#vd")))
+        page.wait_for_timeout(1500)
+        assert values == sorted(values), values  # never pulled back
+        assert page.input_value("#vd") == "3" and page.inner_text("#vd-out") == "3"
+        assert server.ask(session, "describe")["profile"]["visual_delay_s"] == 3.0
+        page.wait_for_function("[...document.querySelectorAll('#live-events li')].some(li => li.textContent.includes('profile_changed'))")
+        page.wait_for_timeout(500)
+        changes = page.evaluate("[...document.querySelectorAll('#live-events li')].filter(li => li.textContent.includes('profile_changed')).length")
+        assert 1 <= changes <= 5, changes
+        assert float(page.input_value("#vd")) == 3.0  # and the last echo leaves it there
+        assert page.inner_text("#live-error") == ""
