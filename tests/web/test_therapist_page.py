@@ -631,3 +631,34 @@ def test_a_delay_slider_held_by_the_keyboard_is_not_moved_back_and_its_tunes_are
         assert 1 <= changes <= 5, changes
         assert float(page.input_value("#vd")) == 3.0  # and the last echo leaves it there
         assert page.inner_text("#live-error") == ""
+
+
+WIDER_THAN_THE_SCREEN = """(width) => [...document.querySelectorAll('body *')]
+  .filter(e => { const r = e.getBoundingClientRect(); return r.width > 0 && r.right > width + 1 && !e.closest('[hidden]')
+                 && !(e.parentElement && e.parentElement.closest('.table-box')); })
+  .map(e => `${e.tagName.toLowerCase()}#${e.id}.${e.className} ${Math.round(e.getBoundingClientRect().right)}`)"""
+
+
+@pytest.mark.parametrize("width,height", [(360, 640), (640, 360)])
+def test_a_phone_never_scrolls_the_page_sideways(database, width, height):
+    """Logged in on a phone (upright and sideways), a child, a history row and a live session
+    watched: the document is no wider than the screen (the tables scroll inside their own box,
+    the live arena fits its section). Measured against the screen's width: a phone's layout
+    viewport (innerWidth) widens to the document."""
+    with live_server(database) as server, browser_page(width, height, mobile=True) as page:
+        client = server.login("ana")
+        client.post("/api/children", json={"code": "C-0042", "nickname": "Sky"})
+        log_in(page, server)
+        start_on_page(page, "around-the-block", child="C-0042", ghost="proprio-delayed")
+        page.wait_for_selector("#history button[data-watch]")
+        page.wait_for_selector("#children tr[data-child='C-0042']")
+        page.wait_for_timeout(300)
+        wide = page.evaluate(WIDER_THAN_THE_SCREEN, width)
+        assert wide == [], wide
+        assert page.evaluate("document.documentElement.scrollWidth") <= width, page.evaluate("document.documentElement.scrollWidth")
+        canvas, live = page.locator("#live-arena").bounding_box(), page.locator("#live").bounding_box()
+        assert canvas["width"] > 150 and canvas["x"] + canvas["width"] <= live["x"] + live["width"] + 0.5, (canvas, live)
+        for table in ("#children", "#history"):  # each table's box scrolls, not the page
+            holder = page.locator(f".table-box:has({table})").bounding_box()
+            assert holder["x"] + holder["width"] <= width + 0.5, (table, holder)
+        page.screenshot(path=str(SHOTS / f"therapist-phone-{width}x{height}.png"), full_page=True)
