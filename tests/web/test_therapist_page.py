@@ -92,8 +92,8 @@ def settled_events(page, quiet_ms: int = 600, timeout_s: float = 10.0) -> list[i
 CONTROLS_TOO_SMALL = """() => [...document.querySelectorAll('button, input, select, textarea, a[href], summary, [role=button]')]
   .filter(e => { const r = e.getBoundingClientRect(), s = getComputedStyle(e);
                  return r.width > 0 && r.height > 0 && s.visibility !== 'hidden' && !e.closest('[hidden]'); })
-  .map(e => ({ what: e.outerHTML.slice(0, 90), height: e.getBoundingClientRect().height }))
-  .filter(c => c.height < 32)"""
+  .map(e => ({ what: e.outerHTML.slice(0, 90), width: e.getBoundingClientRect().width, height: e.getBoundingClientRect().height }))
+  .filter(c => c.height < 44 || c.width < 44)"""
 VISIBLE_CONTROLS = """() => [...document.querySelectorAll('button, input, select, textarea, a[href], summary, [role=button]')]
   .filter(e => { const r = e.getBoundingClientRect(); return r.width > 0 && r.height > 0 && !e.closest('[hidden]'); }).length"""
 
@@ -390,7 +390,7 @@ def test_a_two_level_plan_moves_on_to_its_next_level_and_ends_with_its_summary(d
         assert_accessible(page)  # the dialog, the plan's tables
 
 
-def test_every_control_is_at_least_32_px_tall_on_a_touch_tablet(database):
+def test_every_control_is_at_least_44_px_each_way_on_a_touch_tablet(database):
     with live_server(database) as server, tablet_page() as page:
         client = server.login("ana")
         client.post("/api/children", json={"code": "C-0042", "nickname": "Sky"})
