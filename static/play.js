@@ -259,13 +259,15 @@
     $("stars").setAttribute("aria-label", `${n} of ${of} stars`);
     const message = score.message || (frame.state === "reached" ? "Found it!" : "Time is up.");
     $("done-message").textContent = message;
+    $("done-tip").textContent = score.tip || "";  // the server's hint for the star still missing, if any
+    $("done-tip").hidden = !score.tip;
     $("next").hidden = !(state.plan && state.plan.step < state.plan.of);
     const active = document.activeElement;
     state.opener = active && active !== document.body && main.contains(active) ? active : null;
     placeCard();
     if (!card.open) card.showModal();
     ($("next").hidden ? $("play-again") : $("next")).focus();
-    say(message);
+    say(score.tip ? `${message} ${score.tip}` : message);
   }
 
   // The card sits where the tray is (beside the arena in landscape, below it in portrait); the

@@ -365,6 +365,10 @@ def test_a_bump_is_marked_where_it_happened(server, session):
         assert page.evaluate("window.bindbot.bumpMarks.length") >= 1  # still there at the end
         assert drawn_there(page, mark["x"], mark["y"], 8, BUMP_RGB, 12) >= 12
         assert page.evaluate("window.bindbot.celebrations.map(c => c.kind)") == ["burst"]
+        # the card says the score's message and, for the star it missed, the server's tip
+        score = page.evaluate("window.bindbot.frame.score")
+        assert score["tip"], score
+        assert page.inner_text("#done-message") == score["message"] and page.inner_text("#done-tip") == score["tip"]
         assert page.errors == []
 
 
