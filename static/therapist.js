@@ -140,7 +140,7 @@
     $("login-lapsed").textContent = text;
     $("login-lapsed").hidden = false;
     $("login-box").hidden = false;
-    if (state.live) {
+    if (state.live && !state.ended) {  // an ended session keeps its "ended"
       $("live-controls").disabled = true;
       $("live").classList.add("ended");
       $("live-state").textContent = "not known (logged out)";

@@ -4,7 +4,9 @@ Chromium against a real server (uvicorn in a thread, real engine workers).
 The flow on a phone (portrait and landscape), a touch tablet and a desktop, each fitting the
 arena and the tray without scrolling; keyboard-only play; reduced motion; tap-placing pieces
 that never overlap; bumps drawn where they happened; the results card a modal dialog beside the
-path; live settings; plans moving on; the end of a session; axe-core on the page and the card.
+path; live settings; plans moving on; the end of a session; the connection lost and back (the
+server stopped under the page, a proxy cut); every note inside small screens; axe-core on the page
+and the card.
 The viewport tests write the README's screenshots (browser_support.SHOTS)."""
 
 from __future__ import annotations
@@ -599,8 +601,6 @@ def test_every_note_fits_inside_the_screen(server, session, name):
         page.wait_for_selector("#closed-note:visible")
         assert "new code" in page.inner_text("#closed-text")
         note_inside(page)
-        if name == "phone-sideways":
-            page.screenshot(path=str(SHOTS / "child-phone-sideways-not-open.png"))
     for why, body, words in (("ended", {}, "All done"), ("abandoned", {"settings": {"idle_s": 10}}, "rest")):
         s = session(level="reach-the-star", **body)
         with child_page(width, height, mobile=mobile) as page:
@@ -764,7 +764,6 @@ def test_a_lost_connection_waits_calmly_and_the_game_comes_back_when_it_does(ser
             for control in CONTROLS:
                 assert page.locator(control).is_disabled(), control
             note_inside(page)
-            page.screenshot(path=str(SHOTS / "child-phone-sideways-offline.png"))
             page.wait_for_timeout(2000)  # the page keeps trying, refused: still waiting
             assert page.locator("#closed-note").is_visible()
             proxy.mend()

@@ -3,7 +3,9 @@ real server: the review's defects, each fixed and kept fixed (errors said beside
 the child kept after Start, "custom (from ...)" after a live change, the ghost when watching,
 an ended session greyed with every event shown once, pictures in place, the nickname hint, one-line
 slider labels), the play settings built from their declarations and changed live, a two-level
-session plan from start to summary, the controls' size on a touch tablet, and axe-core.
+session plan from start to summary, the controls' size on a touch tablet (44 px), no sideways
+scrolling on a phone, a login lapsed by a server restart, the delay sliders under the keyboard,
+and axe-core.
 Screenshots: screenshot-therapist.png and screenshot-therapist-tablet.png (SHOTS)."""
 
 from __future__ import annotations
@@ -661,4 +663,3 @@ def test_a_phone_never_scrolls_the_page_sideways(database, width, height):
         for table in ("#children", "#history"):  # each table's box scrolls, not the page
             holder = page.locator(f".table-box:has({table})").bounding_box()
             assert holder["x"] + holder["width"] <= width + 0.5, (table, holder)
-        page.screenshot(path=str(SHOTS / f"therapist-phone-{width}x{height}.png"), full_page=True)
