@@ -8,7 +8,7 @@
   const PLAN_MAX = 10;
   const TIMING = [["vd", "visual_delay_s"], ["pd", "proprio_delay_s"], ["win", "window_s"]];
   const state = {
-    me: null, live: null, link: null, view: null, frame: null, hellos: 0, ended: false,
+    me: null, loggedOut: false, dragging: null, live: null, link: null, view: null, frame: null, hellos: 0, ended: false,
     seen: new Set(), attemptS: null, plan: null, planSummary: null,
     profiles: [], levels: [], declarations: [], compare: null, compareViews: [],
   };
@@ -77,6 +77,8 @@
       throw new ApiError("The server cannot be reached: check the connection and try again.", 0, null, null);
     }
     const data = response.headers.get("content-type")?.includes("json") ? await response.json().catch(() => null) : null;
+    // logged in a moment ago, refused now: the login has lapsed (a server restart forgets every login)
+    if (response.status === 401 && state.me && path !== "/api/login") loggedOut(false);
     if (!response.ok) { const field = fieldOf(data); throw new ApiError(readable(data, response, field), response.status, field, data); }
     return data;
   }
@@ -125,7 +127,29 @@
     }
     if (control && !control.closest("[hidden]")) fieldError(control, error.message);
     else fallback.textContent = JARGON.test(error.message) ? "That was not accepted: check the values and try again." : error.message;
-    if (error.status === 401 && !$("login-box").contains(fallback)) setTimeout(() => location.reload(), 1500);  // a lapsed login, not a wrong password
+  }
+
+  // The login has lapsed (the owner socket refused with 4401 after the server came back, or the
+  // API said 401): say so plainly, show the login box, and nothing live looks as if it runs.
+  // `restarted`: the socket had lost the server before it was refused, so the server restarted.
+  function loggedOut(restarted) {
+    const text = `You have been logged out (${restarted ? "the server restarted" : "the server restarted, or the login expired"}). Log in again.`;
+    if (state.loggedOut && !restarted) return;
+    state.loggedOut = true;
+    if (state.link) state.link.close();
+    $("login-lapsed").textContent = text;
+    $("login-lapsed").hidden = false;
+    $("login-box").hidden = false;
+    if (state.live && !state.ended) {  // an ended session keeps its "ended"
+      $("live-controls").disabled = true;
+      $("live").classList.add("ended");
+      $("live-state").textContent = "not known (logged out)";
+      $("live-left").textContent = "–";
+      $("live-error").textContent = "";
+      $("live-link").textContent = text;
+    }
+    $("login-box").scrollIntoView({ block: "start" });
+    $("username").focus({ preventScroll: true });
   }
 
   // ------------------------------------------------------------------ log in, the lists
@@ -164,7 +188,10 @@
   $("login").addEventListener("submit", async (event) => {
     event.preventDefault();
     clearErrors($("login"));
-    try { await api("POST", "/api/login", { username: $("username").value, password: $("password").value }); start(); }
+    try {
+      await api("POST", "/api/login", { username: $("username").value, password: $("password").value });
+      if (state.loggedOut) location.reload(); else start();  // after a lapse: the page afresh (the session watched may be gone)
+    }
     catch (error) { showError(error, $("login"), $("login-error")); }
   });
 
@@ -534,6 +561,7 @@
     if (viewer.open) viewer.close();
     state.live = live; state.frame = null; state.view = null; state.hellos = 0;
     state.seen = new Set(); state.planSummary = null;
+    for (const id of Object.keys(tuning)) { clearTimeout(tuning[id].timer); delete tuning[id]; }
     state.attemptS = live.attempt_s ?? null;
     setEnded(false);
     clearErrors($("live"));
@@ -574,7 +602,7 @@
     const open = () => {
       const socket = new WebSocket(`${proto}://${location.host}/ws/sessions/${id}`);
       link.socket = socket;
-      socket.onopen = () => { if (state.link === link) $("live-link").textContent = ""; };
+      socket.onopen = () => { if (state.link === link && !state.loggedOut) $("live-link").textContent = ""; };
       socket.onmessage = (message) => {
         let data;
         try { data = JSON.parse(message.data); } catch { return; }
@@ -590,7 +618,9 @@
         link.pending.clear();
         if (state.link !== link || link.stopped) return;
         if (event.code === 4404) { sessionEnded(); return; }
+        if (event.code === 4401) { link.stopped = true; loggedOut(!!link.dropped); return; }
         if (event.code >= 4000) { link.stopped = true; $("live-link").textContent = event.reason || "The server closed the connection."; return; }
+        link.dropped = true;
         $("live-link").textContent = "Reconnecting…";
         setTimeout(() => { if (!link.stopped && state.link === link) open(); }, 1500);
       };
@@ -718,9 +748,34 @@
   }
   function setSliders(profile) {
     for (const [id, key] of TIMING) {
-      if (profile[key] == null || $(id) === document.activeElement && state.dragging === id) continue;
+      if (profile[key] == null || sliderInUse(id)) continue;
       $(id).value = profile[key]; $(`${id}-out`).textContent = profile[key];
     }
+  }
+
+  // A delay slider in the therapist's hands (a pointer on it, or input from the keys in the last
+  // second, or its tune not yet sent or answered) is not moved by the echoes of its own tunes.
+  // Its input is coalesced: one tune 250 ms after the last move, always with the value it ends
+  // at (60 arrow presses: one or two tunes, not 60), and never two of a slider's tunes at once.
+  const TUNE_WAIT_MS = 250, HANDS_OFF_MS = 1000;
+  const tuning = {};  // id -> {timer, sending, sent, last}
+  function sliderInUse(id) {
+    const t = tuning[id];
+    return state.dragging === id || (!!t && (t.timer != null || t.sending || performance.now() - t.last < HANDS_OFF_MS));
+  }
+  function tuneSoon(id, key) {
+    const t = (tuning[id] = tuning[id] || { timer: null, sending: false, sent: null, last: 0 });
+    t.last = performance.now();
+    clearTimeout(t.timer);
+    t.timer = setTimeout(() => { t.timer = null; tuneNow(id, key); }, TUNE_WAIT_MS);
+  }
+  async function tuneNow(id, key) {
+    const t = tuning[id], value = Number($(id).value);
+    if (!t || t.sending || t.timer != null) return;  // the answer in flight sends what the slider says then
+    t.sending = true; t.sent = value;
+    try { await command({ tune: { [key]: value } }, $(id)); }
+    finally { t.sending = false; t.last = performance.now(); }
+    if (Number($(id).value) !== t.sent && t.timer == null) tuneNow(id, key);  // moved meanwhile: its final value
   }
 
   async function command(cmd, control) {
@@ -744,9 +799,13 @@
     command({ profile: custom || name }, $("live-profile-select"));
   });
   for (const [id, key] of TIMING) {
-    $(id).addEventListener("input", () => { $(`${id}-out`).textContent = $(id).value; });
-    $(id).addEventListener("change", () => command({ tune: { [key]: Number($(id).value) } }, $(id)));
+    $(id).addEventListener("pointerdown", () => { state.dragging = id; });
+    $(id).addEventListener("input", () => { $(`${id}-out`).textContent = $(id).value; tuneSoon(id, key); });
+    $(id).addEventListener("change", () => tuneSoon(id, key));
   }
+  const letGo = () => { if (state.dragging) { const id = state.dragging; state.dragging = null; if (tuning[id]) tuning[id].last = performance.now(); } };
+  window.addEventListener("pointerup", letGo);
+  window.addEventListener("pointercancel", letGo);
   $("live-ghost").addEventListener("change", async () => {
     const name = $("live-ghost").value;
     try { const live = await api("PUT", `/api/sessions/${state.live.id}/ghost`, { profile: name || null }); clearErrors($("live-controls")); state.live.ghost = live.ghost; }

@@ -3,7 +3,9 @@ real server: the review's defects, each fixed and kept fixed (errors said beside
 the child kept after Start, "custom (from ...)" after a live change, the ghost when watching,
 an ended session greyed with every event shown once, pictures in place, the nickname hint, one-line
 slider labels), the play settings built from their declarations and changed live, a two-level
-session plan from start to summary, the controls' size on a touch tablet, and axe-core.
+session plan from start to summary, the controls' size on a touch tablet (44 px), no sideways
+scrolling on a phone, a login lapsed by a server restart, the delay sliders under the keyboard,
+and axe-core.
 Screenshots: screenshot-therapist.png and screenshot-therapist-tablet.png (SHOTS)."""
 
 from __future__ import annotations
@@ -16,7 +18,8 @@ import pytest
 
 from axe import assert_accessible
 from browser_support import SHOTS, browser_page, needs_chromium
-from support import PASSWORD, add_therapist, live_server
+from app.web.main import Settings
+from support import PASSWORD, LiveServer, add_therapist, live_server
 
 pytestmark = needs_chromium
 
@@ -91,8 +94,8 @@ def settled_events(page, quiet_ms: int = 600, timeout_s: float = 10.0) -> list[i
 CONTROLS_TOO_SMALL = """() => [...document.querySelectorAll('button, input, select, textarea, a[href], summary, [role=button]')]
   .filter(e => { const r = e.getBoundingClientRect(), s = getComputedStyle(e);
                  return r.width > 0 && r.height > 0 && s.visibility !== 'hidden' && !e.closest('[hidden]'); })
-  .map(e => ({ what: e.outerHTML.slice(0, 90), height: e.getBoundingClientRect().height }))
-  .filter(c => c.height < 32)"""
+  .map(e => ({ what: e.outerHTML.slice(0, 90), width: e.getBoundingClientRect().width, height: e.getBoundingClientRect().height }))
+  .filter(c => c.height < 44 || c.width < 44)"""
 VISIBLE_CONTROLS = """() => [...document.querySelectorAll('button, input, select, textarea, a[href], summary, [role=button]')]
   .filter(e => { const r = e.getBoundingClientRect(); return r.width > 0 && r.height > 0 && !e.closest('[hidden]'); }).length"""
 
@@ -389,7 +392,7 @@ def test_a_two_level_plan_moves_on_to_its_next_level_and_ends_with_its_summary(d
         assert_accessible(page)  # the dialog, the plan's tables
 
 
-def test_every_control_is_at_least_32_px_tall_on_a_touch_tablet(database):
+def test_every_control_is_at_least_44_px_each_way_on_a_touch_tablet(database):
     with live_server(database) as server, tablet_page() as page:
         client = server.login("ana")
         client.post("/api/children", json={"code": "C-0042", "nickname": "Sky"})
@@ -533,3 +536,130 @@ def test_the_logged_in_page_runs_under_its_content_security_policy(database):
         page.locator("#viewer-body img").wait_for()
         page.wait_for_timeout(500)
         assert violations == []
+
+
+def test_the_page_has_its_own_icon_and_asks_for_no_favicon(database):
+    """<link rel=icon href="data:,"> as the child's page: no /favicon.ico 404 in the console."""
+    with live_server(database) as server, browser_page(1280, 900) as page:
+        log_in(page, server)
+        page.wait_for_timeout(500)
+        # the one console error left is the logged-out page's /api/me (401) before the login
+        assert [e for e in page.errors if "401" not in e] == [], page.errors
+        assert not [url for url in page.requests if "favicon" in url], page.requests
+        assert page.get_attribute("link[rel=icon]", "href") == "data:,"
+
+
+LIVE_CONTROLS = ("#live-go", "#live-stop", "#live-reset", "#live-end", "#live-profile-select", "#live-ghost", "#vd", "#live-set-fan")
+
+
+def test_a_server_restart_logs_the_page_out_and_it_says_so_plainly(database):
+    """Logins live in the server's memory: a restart under a watched, running session logs the
+    page out. The owner socket comes back refused (4401): the page says plainly that it was logged
+    out because the server restarted, shows the login box, turns the live controls off and does
+    not call the session running; never the raw "log in first". Logging in again gives the page
+    afresh, its history saying how the session ended."""
+    server = LiveServer(Settings(database_url=database)).start()
+    again = None
+    try:
+        with browser_page(1280, 900) as page:
+            log_in(page, server)
+            session = start_on_page(page, "reach-the-star")
+            page.click("#live-go")
+            page.wait_for_function("window.bindbot.frame.state === 'running'")
+            server.stop()
+            again = LiveServer(Settings(database_url=database), port=server.port).start()
+            page.wait_for_selector("#login-box:not([hidden])", timeout=20_000)
+            lapsed = page.inner_text("#login-lapsed")
+            assert "logged out" in lapsed and "server restarted" in lapsed and "Log in again" in lapsed, lapsed
+            page.wait_for_timeout(300)
+            assert "log in first" not in page.inner_text("body").lower()
+            assert page.inner_text("#live-state") != "running"
+            assert page.evaluate("document.getElementById('live-controls').disabled")
+            for control in LIVE_CONTROLS:
+                assert page.locator(control).is_disabled(), control
+            assert page.evaluate("document.activeElement.id") == "username"
+            assert_accessible(page)
+            page.fill("#username", "ana")
+            page.fill("#password", PASSWORD)
+            page.click("#login button")
+            page.wait_for_selector("#app:not([hidden])")
+            page.wait_for_selector("#login-box", state="hidden")
+            page.wait_for_selector(f"#history tr[data-session='{session}'] td.state:has-text('finished')")
+            assert page.locator("#live").is_hidden()
+    finally:
+        server.stop()
+        if again:
+            again.stop()
+
+
+def test_a_lapsed_login_said_by_the_api_shows_the_login_box_at_once(database):
+    """The API answers 401 to a page that was logged in (the login dropped): the page says it
+    was logged out and shows the login box, without waiting for a reload."""
+    with live_server(database) as server, browser_page(1280, 900) as page:
+        log_in(page, server)
+        start_on_page(page, "reach-the-star")
+        page.context.clear_cookies()
+        page.fill("#child-code", "C-0001")
+        page.click("#add-child-go")
+        page.wait_for_selector("#login-box:not([hidden])", timeout=5_000)
+        assert "logged out" in page.inner_text("#login-lapsed")
+        assert page.evaluate("document.getElementById('live-controls').disabled")
+        assert page.inner_text("#live-state") != "running"
+
+
+def test_a_delay_slider_held_by_the_keyboard_is_not_moved_back_and_its_tunes_are_coalesced(database):
+    """60 ArrowRight presses on "Visual delay" (25 ms apart) while the session runs: the thumb
+    only ever moves on (the echoes of earlier tunes do not pull it back), it ends at 3.0 s, the
+    engine has 3.0 s, and a few tunes were sent, not 60."""
+    with live_server(database) as server, browser_page(1280, 1000) as page:
+        log_in(page, server)
+        session = start_on_page(page, "reach-the-star", profile="typical")
+        page.click("#live-go")
+        page.wait_for_function("window.bindbot.frame.state === 'running'")
+        assert page.input_value("#vd") == "0"
+        page.focus("#vd")
+        values = []
+        for _ in range(60):
+            page.keyboard.press("ArrowRight")
+            page.wait_for_timeout(25)
+            values.append(float(page.input_value("#vd")))
+        page.wait_for_timeout(1500)
+        assert values == sorted(values), values  # never pulled back
+        assert page.input_value("#vd") == "3" and page.inner_text("#vd-out") == "3"
+        assert server.ask(session, "describe")["profile"]["visual_delay_s"] == 3.0
+        page.wait_for_function("[...document.querySelectorAll('#live-events li')].some(li => li.textContent.includes('profile_changed'))")
+        page.wait_for_timeout(500)
+        changes = page.evaluate("[...document.querySelectorAll('#live-events li')].filter(li => li.textContent.includes('profile_changed')).length")
+        assert 1 <= changes <= 5, changes
+        assert float(page.input_value("#vd")) == 3.0  # and the last echo leaves it there
+        assert page.inner_text("#live-error") == ""
+
+
+WIDER_THAN_THE_SCREEN = """(width) => [...document.querySelectorAll('body *')]
+  .filter(e => { const r = e.getBoundingClientRect(); return r.width > 0 && r.right > width + 1 && !e.closest('[hidden]')
+                 && !(e.parentElement && e.parentElement.closest('.table-box')); })
+  .map(e => `${e.tagName.toLowerCase()}#${e.id}.${e.className} ${Math.round(e.getBoundingClientRect().right)}`)"""
+
+
+@pytest.mark.parametrize("width,height", [(360, 640), (640, 360)])
+def test_a_phone_never_scrolls_the_page_sideways(database, width, height):
+    """Logged in on a phone (upright and sideways), a child, a history row and a live session
+    watched: the document is no wider than the screen (the tables scroll inside their own box,
+    the live arena fits its section). Measured against the screen's width: a phone's layout
+    viewport (innerWidth) widens to the document."""
+    with live_server(database) as server, browser_page(width, height, mobile=True) as page:
+        client = server.login("ana")
+        client.post("/api/children", json={"code": "C-0042", "nickname": "Sky"})
+        log_in(page, server)
+        start_on_page(page, "around-the-block", child="C-0042", ghost="proprio-delayed")
+        page.wait_for_selector("#history button[data-watch]")
+        page.wait_for_selector("#children tr[data-child='C-0042']")
+        page.wait_for_timeout(300)
+        wide = page.evaluate(WIDER_THAN_THE_SCREEN, width)
+        assert wide == [], wide
+        assert page.evaluate("document.documentElement.scrollWidth") <= width, page.evaluate("document.documentElement.scrollWidth")
+        canvas, live = page.locator("#live-arena").bounding_box(), page.locator("#live").bounding_box()
+        assert canvas["width"] > 150 and canvas["x"] + canvas["width"] <= live["x"] + live["width"] + 0.5, (canvas, live)
+        for table in ("#children", "#history"):  # each table's box scrolls, not the page
+            holder = page.locator(f".table-box:has({table})").bounding_box()
+            assert holder["x"] + holder["width"] <= width + 0.5, (table, holder)
