@@ -12,15 +12,13 @@ The viewport tests write the README's screenshots (browser_support.SHOTS)."""
 from __future__ import annotations
 
 import math
-import socket
-import threading
 import time
 
 import pytest
 
 from app.web.main import Settings
 from browser_support import SHOTS, browser_page, client_point, drag, needs_chromium
-from support import LiveServer, add_therapist, live_server
+from support import CutProxy, LiveServer, add_therapist, live_server
 
 pytestmark = needs_chromium
 
@@ -634,24 +632,27 @@ def test_an_empty_sticker_list_leaves_no_gap_under_a_title_of_two_lines(server):
 OFFLINE = "Waiting for the game to come back"
 
 
-def test_the_server_going_away_says_so_turns_the_controls_off_and_a_restart_says_the_code_is_gone(tmp_path):
-    """The server stops under an open page (running): the page says calmly that it waits for the
-    game (on the screen and in the live region), every control is off, and a tap that still got
-    through says the same, never "no room". The server starts again (the same port and records):
-    the play code died with the session, so the page says to ask for a new code."""
+def test_a_server_that_goes_away_unannounced_is_waited_for_and_a_restart_says_the_code_is_gone(tmp_path):
+    """The server goes away under an open page without a word (killed, or the network cut: a
+    proxy in between is cut): the page says calmly that it waits for the game (on the screen and
+    in the live region), every control is off, and a tap that still got through says the same,
+    never "no room". The server starts again (the same records): the play code died with the
+    session, so the page says to ask for a new code."""
     url = f"sqlite:///{tmp_path / 'away.db'}"
     add_therapist(url, "ana")
     server = LiveServer(Settings(database_url=url)).start()
+    proxy = CutProxy(server.port)
     again = None
     try:
         client = server.login("ana")
         s = client.post("/api/sessions", json={"level": "reach-the-star"}).json()
         client.close()
         with child_page(390, 844, mobile=True) as page:
-            open_play(page, server, s)
+            page.goto(f"{proxy.url}/play/{s['code']}")
+            page.wait_for_function("window.bindbot && window.bindbot.frame !== null")
             page.tap("#go")
             page.wait_for_function("window.bindbot.frame.state === 'running'")
-            server.stop()
+            proxy.cut()
             page.wait_for_selector("#closed-note:visible", timeout=15_000)
             assert OFFLINE in page.inner_text("#closed-text")
             assert OFFLINE in page.inner_text("#say")
@@ -666,84 +667,41 @@ def test_the_server_going_away_says_so_turns_the_controls_off_and_a_restart_says
             page.wait_for_timeout(500)
             assert "no room" not in page.inner_text("#say") and OFFLINE in page.inner_text("#say")
             page.evaluate("document.getElementById('star').disabled = true")
-            again = LiveServer(Settings(database_url=url), port=server.port).start()
+            server.stop()  # its goodbye goes nowhere: the proxy is cut
+            again = LiveServer(Settings(database_url=url)).start()
+            proxy.target = again.port
+            proxy.mend()
             page.wait_for_function("document.getElementById('closed-text').textContent.includes('new code')", timeout=15_000)
             assert page.evaluate("window.bindbot.offline") is False and page.evaluate("window.bindbot.closed") == "not-open"
             for control in CONTROLS:
                 assert page.locator(control).is_disabled(), control
-            assert [e for e in page.errors if "ERR_CONNECTION_REFUSED" not in e and "WebSocket" not in e] == []
+            assert [e for e in page.errors if "ERR_CONNECTION" not in e and "WebSocket" not in e] == []
     finally:
+        proxy.cut()
         server.stop()
         if again:
             again.stop()
 
 
-class CutProxy:
-    """A TCP forwarder to a server that can be cut (every connection closed, new ones refused:
-    the network or the server gone, as the page sees it) and mended on the same port."""
-
-    def __init__(self, target_port: int) -> None:
-        self.target, self.port, self.listener = target_port, 0, None
-        self.connections: list[socket.socket] = []
-        self.lock = threading.Lock()
-        self.mend()
-
-    @property
-    def url(self) -> str:
-        return f"http://127.0.0.1:{self.port}"
-
-    def mend(self) -> None:
-        listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        listener.bind(("127.0.0.1", self.port))
-        listener.listen(64)
-        self.port, self.listener = listener.getsockname()[1], listener
-        threading.Thread(target=self._accept, args=(listener,), daemon=True).start()
-
-    def _accept(self, listener: socket.socket) -> None:
-        while True:
-            try:
-                near, _ = listener.accept()
-            except OSError:
-                return
-            try:
-                far = socket.create_connection(("127.0.0.1", self.target))
-            except OSError:
-                near.close()
-                continue
-            with self.lock:
-                self.connections += [near, far]
-            for a, b in ((near, far), (far, near)):
-                threading.Thread(target=self._pump, args=(a, b), daemon=True).start()
-
-    @staticmethod
-    def _pump(a: socket.socket, b: socket.socket) -> None:
-        try:
-            while data := a.recv(65536):
-                b.sendall(data)
-        except OSError:
-            pass
-        finally:
-            for end in (a, b):
-                try:
-                    end.shutdown(socket.SHUT_RDWR)
-                except OSError:
-                    pass
-
-    def cut(self) -> None:
-        try:
-            self.listener.shutdown(socket.SHUT_RDWR)
-        except OSError:
-            pass
-        self.listener.close()
-        with self.lock:
-            for connection in self.connections:
-                try:
-                    connection.shutdown(socket.SHUT_RDWR)
-                except OSError:
-                    pass
-                connection.close()
-            self.connections.clear()
+def test_a_server_stopping_says_the_game_has_stopped(tmp_path):
+    """Ctrl-C on the server: it ends the session and says why before it goes, so the page says
+    the game has stopped (not that it waits), with every control off."""
+    url = f"sqlite:///{tmp_path / 'stop.db'}"
+    add_therapist(url, "ana")
+    with live_server(url) as server, child_page(640, 360, mobile=True) as page:
+        client = server.login("ana")
+        s = client.post("/api/sessions", json={"level": "reach-the-star"}).json()
+        client.close()
+        open_play(page, server, s)
+        page.tap("#go")
+        page.wait_for_function("window.bindbot.frame.state === 'running'")
+        server.server.should_exit = True  # what Ctrl-C does
+        page.wait_for_function("window.bindbot.closed === 'server'", timeout=15_000)
+        assert "The game has stopped for now." in page.inner_text("#closed-text")
+        assert page.evaluate("window.bindbot.offline") is False
+        for control in CONTROLS:
+            assert page.locator(control).is_disabled(), control
+        note_inside(page)
 
 
 def test_a_lost_connection_waits_calmly_and_the_game_comes_back_when_it_does(server, session):

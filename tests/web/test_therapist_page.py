@@ -19,7 +19,7 @@ import pytest
 from axe import assert_accessible
 from browser_support import SHOTS, browser_page, needs_chromium
 from app.web.main import Settings
-from support import PASSWORD, LiveServer, add_therapist, live_server
+from support import PASSWORD, CutProxy, LiveServer, add_therapist, live_server
 
 pytestmark = needs_chromium
 
@@ -47,8 +47,8 @@ def tablet_page(width: int = 1024, height: int = 768):
     return browser_page(width, height, mobile=True)
 
 
-def log_in(page, server) -> None:
-    page.goto(f"{server.url}/therapist")
+def log_in(page, server, base: str | None = None) -> None:
+    page.goto(f"{base or server.url}/therapist")
     page.fill("#username", "ana")
     page.fill("#password", PASSWORD)
     page.click("#login button")
@@ -554,20 +554,25 @@ LIVE_CONTROLS = ("#live-go", "#live-stop", "#live-reset", "#live-end", "#live-pr
 
 def test_a_server_restart_logs_the_page_out_and_it_says_so_plainly(database):
     """Logins live in the server's memory: a restart under a watched, running session logs the
-    page out. The owner socket comes back refused (4401): the page says plainly that it was logged
-    out because the server restarted, shows the login box, turns the live controls off and does
-    not call the session running; never the raw "log in first". Logging in again gives the page
-    afresh, its history saying how the session ended."""
+    page out. The server goes away unannounced (a proxy in between is cut, as a crash or the
+    network looks) and comes back: the owner socket is refused (4401), and the page says plainly
+    that it was logged out because the server restarted, shows the login box, turns the live
+    controls off and does not call the session running; never the raw "log in first". Logging in
+    again gives the page afresh, its history saying how the session ended."""
     server = LiveServer(Settings(database_url=database)).start()
+    proxy = CutProxy(server.port)
     again = None
     try:
         with browser_page(1280, 900) as page:
-            log_in(page, server)
+            log_in(page, server, base=proxy.url)
             session = start_on_page(page, "reach-the-star")
             page.click("#live-go")
             page.wait_for_function("window.bindbot.frame.state === 'running'")
-            server.stop()
-            again = LiveServer(Settings(database_url=database), port=server.port).start()
+            proxy.cut()
+            server.stop()  # its goodbye goes nowhere: the proxy is cut
+            again = LiveServer(Settings(database_url=database)).start()
+            proxy.target = again.port
+            proxy.mend()
             page.wait_for_selector("#login-box:not([hidden])", timeout=20_000)
             lapsed = page.inner_text("#login-lapsed")
             assert "logged out" in lapsed and "server restarted" in lapsed and "Log in again" in lapsed, lapsed
@@ -587,9 +592,25 @@ def test_a_server_restart_logs_the_page_out_and_it_says_so_plainly(database):
             page.wait_for_selector(f"#history tr[data-session='{session}'] td.state:has-text('finished')")
             assert page.locator("#live").is_hidden()
     finally:
+        proxy.cut()
         server.stop()
         if again:
             again.stop()
+
+
+def test_a_server_stopping_ends_the_watched_session_with_its_reason(database):
+    """Ctrl-C on the server: the page watching a running session is told it ended because the
+    server is shutting down (not "reconnecting"), and its controls are off."""
+    with live_server(database) as server, browser_page(1280, 900) as page:
+        log_in(page, server)
+        start_on_page(page, "reach-the-star")
+        page.click("#live-go")
+        page.wait_for_function("window.bindbot.frame.state === 'running'")
+        server.server.should_exit = True  # what Ctrl-C does
+        page.wait_for_function("document.getElementById('live-ended').textContent.includes('the server is shutting down')", timeout=15_000)
+        assert page.inner_text("#live-state") == "ended" and "Reconnecting" not in page.inner_text("#live")
+        for control in LIVE_CONTROLS:
+            assert page.locator(control).is_disabled(), control
 
 
 def test_a_lapsed_login_said_by_the_api_shows_the_login_box_at_once(database):
