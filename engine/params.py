@@ -100,71 +100,84 @@ def timing_json() -> dict[str, dict[str, Any]]:
 # a bound that is there because the value scales the work says so. ``integer``: whole numbers only.
 
 
-def _p(name: str, default: float, low: float, high: float, unit: str = "", doc: str = "", integer: bool = False) -> Param:
-    return Param(name, default, low, high, unit, doc=doc, integer=integer)
+@dataclass(frozen=True)
+class Range:
+    """Where a parameter may be set; its default is the configuration's own (``declared``)."""
+
+    low: float
+    high: float
+    unit: str = ""
+    doc: str = ""
+    integer: bool = False
 
 
-MODEL: dict[str, Param] = {
-    p.name: p
-    for p in (
-        # A trial takes duration_s / dt steps, and building one settles the field for 20 tau_s / dt
-        # steps (engine/agent.py agree_activation): dt 1e-7 kept the sweep's pre-run check busy
-        # for ever, 1e-5 made each trial 2000 times as long. 1 ms is 20 times the default's
-        # work, finer than any delay or window a sweep sets (windows from 50 ms), and 0.1 s is the
-        # coarsest the model takes.
-        _p("dt", 0.02, 0.001, 0.1, "s", "the time step (a trial's work is duration_s / dt steps)"),
-        _p("field.size", 36, 2, 720, "", "the field's number of neurons", integer=True),
-        _p("field.start_deg", 0.0, -360.0, 360.0, "deg", "the heading of the field's first neuron"),
-        _p("field.step_deg", 5.0, 0.1, 180.0, "deg", "the heading between two neurons"),
-        # up to ten times the paper's 0.1 s: a field slower than the longest window (2 s) cannot
-        # decide within it, and the settling at each trial's start is 20 tau_s / dt steps
-        _p("field.tau_s", 0.1, 0.001, 1.0, "s", "the field's time constant (above dt)"),
-        _p("field.h", -5.0, -100.0, 0.0, "", "the resting level (negative: no output without input)"),
-        _p("field.excitation", 6.0, 0.0, 100.0, "", "the interaction kernel's amplitude"),
-        _p("field.excitation_width_deg", 10.0, 0.1, 180.0, "deg", "the interaction kernel's width"),
-        _p("field.global_inhibition", -0.5, -100.0, 0.0, "", "per supra-threshold cell, added to every cell"),
-        _p("field.output.beta", 100.0, 0.01, 10_000.0, "", "the steepness of a sigmoid output"),
-        _p("field.noise", 0.0, 0.0, 100.0, "", "the field's noise strength"),
-        _p("cues.visual.amplitude", 4.0, 0.0, 100.0, "", "the visual cue's strength (0: no cue)"),
-        _p("cues.visual.width_deg", 20.0, 0.1, 180.0, "deg", "the visual cue's imprecision"),
-        _p("cues.proprio.amplitude", 4.0, 0.0, 100.0, "", "the proprioceptive cue's strength (0: no cue)"),
-        _p("cues.proprio.width_deg", 20.0, 0.1, 180.0, "deg", "the proprioceptive cue's imprecision"),
-        _p("cues.free_space.depth", 10.0, 0.0, 100.0, "", "how far a blocked heading is pushed down"),
-        _p("cues.free_space.sensor_aperture_deg", 30.0, 1.0, 179.0, "deg", "an IR sensor's cone (less than a half turn)"),
-        _p("cues.free_space.edge_deg", 5.0, 0.1, 90.0, "deg", "the soft edge of a blocked sector"),
-        _p("cues.free_space.robot_radius_m", 0.037, 0.001, 0.5, "m", "the robot's radius the free space keeps clear"),
-        _p("boost.tau_s", 0.5, 0.001, 10.0, "s", "the boost's time constant"),
-        _p("boost.ceiling", 6.0, 0.0, 100.0, "", "the boost's largest lift"),
-        _p("exploration.amplitude", 4.0, 0.0, 100.0, "", "the exploration input's strength"),
-        _p("exploration.width_deg", 20.0, 0.1, 180.0, "deg", "the exploration input's width"),
-        _p("exploration.lead_deg", 30.0, 1.0, 179.0, "deg", "how far ahead the exploration input leads"),
-        _p("exploration.move_s", 4.0, 0.0, 600.0, "s", "how long the robot moves before it scans again"),
-        _p("motor.turn_gain", 4.0, 0.01, 100.0, "1/s", "the motor mapping's turn gain"),
-        _p("motor.top_speed", 0.10, 0.001, 2.0, "m/s", "the forward speed at full activation"),
-        _p("robot.body_radius", 0.037, 0.005, 0.5, "m", "the e-puck's body radius"),
-        _p("robot.wheel_base", 0.052, 0.005, 1.0, "m", "the distance between the wheels"),
-        _p("robot.wheel_radius", 0.0205, 0.001, 0.5, "m", "the wheel radius (the odometry divides by it)"),
-        _p("robot.max_wheel_speed", 0.128, 0.001, 2.0, "m/s", "each wheel's speed limit"),
-        _p("robot.mass", 0.15, 0.001, 100.0, "kg", "the robot's mass (pymunk needs it positive)"),
-        _p("robot.motor_noise", 0.0, 0.0, 1.0, "", "relative sd of each wheel's speed"),
-        _p("robot.ground_friction", 1.0, 0.0, 10.0, "", "the tyres' ground friction coefficient"),
-        _p("robot.lateral_friction", 1.0, 0.0, 10.0, "", "the wheels' sideways grip"),
-        _p("robot.contact_friction", 0.2, 0.0, 10.0, "", "friction between the body and walls"),
-        _p("robot.encoder_steps_per_rev", 1000, 1, 100_000, "", "wheel encoder steps per turn", integer=True),
-        _p("noise.ir_noise_sd", 10.0, 0.0, 1000.0, "", "IR reading noise, raw units"),
-        _p("noise.ir_failure_prob", 0.02, 0.0, 1.0, "", "the probability an IR reading fails"),
-        _p("noise.camera_failure_prob", 0.02, 0.0, 1.0, "", "the probability a camera reading fails"),
-        _p("noise.camera_bearing_sd_deg", 1.0, 0.0, 180.0, "deg", "camera bearing noise"),
-        _p("noise.camera_distance_sd", 0.1, 0.0, 10.0, "", "relative camera distance noise"),
-        _p("noise.motor_noise", 0.05, 0.0, 1.0, "", "relative sd of each wheel's speed"),
-        _p("camera_fov_deg", 60.0, 1.0, 360.0, "deg", "the camera's field of view"),
-        _p("ir_range_m", 0.0700135807131659, 0.001, 0.119, "m", "an IR reading nearer than this detects an obstacle (below the sensor's 0.12 m reach)"),
-        _p("target_memory_s", 3.0, 0.0, 600.0, "s", "how long an unseen target's direction is remembered"),
-        # a trial that never reaches its target runs this long: at most an hour (a sweep's
-        # top-level duration_s has the same range), at least one step of the finest dt
-        _p("duration_s", 60.0, 0.001, 3600.0, "s", "a trial's time limit"),
-    )
+RANGES: dict[str, Range] = {
+    # A trial takes duration_s / dt steps, and building one settles the field for 20 tau_s / dt
+    # steps (engine/agent.py agree_activation): dt 1e-7 kept the sweep's pre-run check busy
+    # for ever, 1e-5 made each trial 2000 times as long. 1 ms is 20 times the default's
+    # work, finer than any delay or window a sweep sets (windows from 50 ms), and 0.1 s is the
+    # coarsest the model takes.
+    "dt": Range(0.001, 0.1, "s", "the time step (a trial's work is duration_s / dt steps)"),
+    "field.size": Range(2, 720, "", "the field's number of neurons", integer=True),
+    "field.start_deg": Range(-360.0, 360.0, "deg", "the heading of the field's first neuron"),
+    "field.step_deg": Range(0.1, 180.0, "deg", "the heading between two neurons"),
+    # up to ten times the paper's 0.1 s: a field slower than the longest window (2 s) cannot
+    # decide within it, and the settling at each trial's start is 20 tau_s / dt steps
+    "field.tau_s": Range(0.001, 1.0, "s", "the field's time constant (above dt)"),
+    "field.h": Range(-100.0, 0.0, "", "the resting level (negative: no output without input)"),
+    "field.excitation": Range(0.0, 100.0, "", "the interaction kernel's amplitude"),
+    "field.excitation_width_deg": Range(0.1, 180.0, "deg", "the interaction kernel's width"),
+    "field.global_inhibition": Range(-100.0, 0.0, "", "per supra-threshold cell, added to every cell"),
+    "field.output.beta": Range(0.01, 10_000.0, "", "the steepness of a sigmoid output"),
+    "field.noise": Range(0.0, 100.0, "", "the field's noise strength"),
+    "cues.visual.amplitude": Range(0.0, 100.0, "", "the visual cue's strength (0: no cue)"),
+    "cues.visual.width_deg": Range(0.1, 180.0, "deg", "the visual cue's imprecision"),
+    "cues.proprio.amplitude": Range(0.0, 100.0, "", "the proprioceptive cue's strength (0: no cue)"),
+    "cues.proprio.width_deg": Range(0.1, 180.0, "deg", "the proprioceptive cue's imprecision"),
+    "cues.free_space.depth": Range(0.0, 100.0, "", "how far a blocked heading is pushed down"),
+    "cues.free_space.sensor_aperture_deg": Range(1.0, 179.0, "deg", "an IR sensor's cone (less than a half turn)"),
+    "cues.free_space.edge_deg": Range(0.1, 90.0, "deg", "the soft edge of a blocked sector"),
+    "cues.free_space.robot_radius_m": Range(0.001, 0.5, "m", "the robot's radius the free space keeps clear"),
+    "boost.tau_s": Range(0.001, 10.0, "s", "the boost's time constant"),
+    "boost.ceiling": Range(0.0, 100.0, "", "the boost's largest lift"),
+    "exploration.amplitude": Range(0.0, 100.0, "", "the exploration input's strength"),
+    "exploration.width_deg": Range(0.1, 180.0, "deg", "the exploration input's width"),
+    "exploration.lead_deg": Range(1.0, 179.0, "deg", "how far ahead the exploration input leads"),
+    "exploration.move_s": Range(0.0, 600.0, "s", "how long the robot moves before it scans again"),
+    "motor.turn_gain": Range(0.01, 100.0, "1/s", "the motor mapping's turn gain"),
+    "motor.top_speed": Range(0.001, 2.0, "m/s", "the forward speed at full activation"),
+    "robot.body_radius": Range(0.005, 0.5, "m", "the e-puck's body radius"),
+    "robot.wheel_base": Range(0.005, 1.0, "m", "the distance between the wheels"),
+    "robot.wheel_radius": Range(0.001, 0.5, "m", "the wheel radius (the odometry divides by it)"),
+    "robot.max_wheel_speed": Range(0.001, 2.0, "m/s", "each wheel's speed limit"),
+    "robot.mass": Range(0.001, 100.0, "kg", "the robot's mass (pymunk needs it positive)"),
+    "robot.motor_noise": Range(0.0, 1.0, "", "relative sd of each wheel's speed"),
+    "robot.ground_friction": Range(0.0, 10.0, "", "the tyres' ground friction coefficient"),
+    "robot.lateral_friction": Range(0.0, 10.0, "", "the wheels' sideways grip"),
+    "robot.contact_friction": Range(0.0, 10.0, "", "friction between the body and walls"),
+    "robot.encoder_steps_per_rev": Range(1, 100_000, "", "wheel encoder steps per turn", integer=True),
+    "noise.ir_noise_sd": Range(0.0, 1000.0, "", "IR reading noise, raw units"),
+    "noise.ir_failure_prob": Range(0.0, 1.0, "", "the probability an IR reading fails"),
+    "noise.camera_failure_prob": Range(0.0, 1.0, "", "the probability a camera reading fails"),
+    "noise.camera_bearing_sd_deg": Range(0.0, 180.0, "deg", "camera bearing noise"),
+    "noise.camera_distance_sd": Range(0.0, 10.0, "", "relative camera distance noise"),
+    "noise.motor_noise": Range(0.0, 1.0, "", "relative sd of each wheel's speed"),
+    "camera_fov_deg": Range(1.0, 360.0, "deg", "the camera's field of view"),
+    "ir_range_m": Range(0.001, 0.119, "m", "an IR reading nearer than this detects an obstacle (below the sensor's 0.12 m reach)"),
+    "target_memory_s": Range(0.0, 600.0, "s", "how long an unseen target's direction is remembered"),
+    # a trial that never reaches its target runs this long: at most an hour (a sweep's
+    # top-level duration_s has the same range), at least one step of the finest dt
+    "duration_s": Range(0.001, 3600.0, "s", "a trial's time limit"),
 }
 
-# Every numeric parameter of the model, the timing ones included: what a sweep's grid may name.
-DECLARED: dict[str, Param] = {**MODEL, **TIMING}
+
+def declared(config: Any) -> dict[str, Param]:
+    """Every numeric parameter of the model, the timing ones included, as a Param: its range from
+    ``RANGES`` (or ``TIMING``), its default read from ``config`` (a default ``SimConfig``), so
+    each default stays declared once, in its dataclass. What a sweep's grid may name."""
+    from engine.config_paths import get_value
+
+    return {
+        **{name: Param(name, get_value(config, name), r.low, r.high, r.unit, doc=r.doc, integer=r.integer) for name, r in RANGES.items()},
+        **TIMING,
+    }

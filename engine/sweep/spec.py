@@ -40,8 +40,12 @@ import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, PrivateAttr, Tag, ValidationError, field_validator, model_validator
 
 from engine.input_errors import describe_errors, shown
-from engine.params import DECLARED, TIMING, Param
+from engine.params import TIMING, Param, declared
+from engine.simulation import SimConfig
 
+# what a grid may name: every numeric parameter, its range declared in engine/params.py and its
+# default the configuration's own
+DECLARED = declared(SimConfig())
 MAX_CELLS = 10_000
 MAX_TRIALS = 1_000_000
 EXPERIMENTS = ("obstacle", "validation")

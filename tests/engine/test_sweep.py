@@ -254,24 +254,25 @@ def test_a_bad_sweep_file_exits_2_with_one_line(tmp_path, content, named):
     assert not out.exists()  # nothing written, not even the directory
 
 
-def test_every_parameter_of_the_model_is_declared_with_its_default():
-    """What the grid may name is what is declared (engine/params.py): a new numeric parameter
-    without a declaration would not be sweepable, not unchecked."""
-    from engine.config_paths import get_value, numeric_paths
-    from engine.params import DECLARED
+def test_every_parameter_of_the_model_has_a_declared_range():
+    """What the grid may name is what is declared (engine/params.py's ranges, the defaults read
+    from SimConfig): a new numeric parameter without a range would not be sweepable, not
+    unchecked, and each default lies in its range (Param checks it)."""
+    from engine.config_paths import numeric_paths
+    from engine.params import RANGES, TIMING
     from engine.simulation import SimConfig
+    from engine.sweep.spec import DECLARED
 
+    assert sorted([*RANGES, *TIMING]) == sorted(numeric_paths(SimConfig))
     assert sorted(DECLARED) == sorted(numeric_paths(SimConfig))
-    for name, param in DECLARED.items():
-        assert param.name == name and param.default == get_value(SimConfig(), name), name
 
 
 def test_a_declared_range_s_ends_run_or_are_refused_before_running():
     """Each declared parameter at both ends of its range, on the Fig. 8 layout: the pre-run check
     refuses it in one line, or a trial runs (no value within the declarations fails only inside
     a worker, or crashes the process as a negative mass did in pymunk)."""
-    from engine.params import DECLARED
     from engine.sweep import prepare_sweep
+    from engine.sweep.spec import DECLARED
     from engine.sweep.tasks import cell_config, start_trial
 
     for name, param in DECLARED.items():
