@@ -324,9 +324,21 @@
   $("next-go").addEventListener("click", () => nextCard.close());
 
   // ------------------------------------------------------------------ commands and undo
+  // a command the records could not take just then (busy, or locked a moment: not applied) is
+  // tried again a few times before the child hears anything; a loaded machine's commit can miss
+  // its second, another program can hold the file for a moment
+  async function trySend(command) {
+    let answer = await state.link.send(command);
+    for (let tries = 0; answer.type === "error" && answer.store && tries < 3; tries++) {
+      await new Promise((resolve) => setTimeout(resolve, 400));
+      answer = await state.link.send(command);
+    }
+    return answer;
+  }
+
   async function send(command) {
     if (!state.link) return { type: "error" };
-    const answer = await state.link.send(command);
+    const answer = await trySend(command);
     if (answer.type === "refused") { Sounds.play("refuse"); say("That does not work. Try another way."); }
     else if (answer.type === "error") say(failed(answer), false);
     return answer;
@@ -393,7 +405,7 @@
 
   async function placeAt(kind, spots, { focusArena = false } = {}) {
     for (const [x, y] of spots.slice(0, 12)) {
-      const answer = await state.link.send(placeCommand(kind, x, y));
+      const answer = await trySend(placeCommand(kind, x, y));
       if (answer.type === "error") { say(failed(answer), false); return false; }  // not connected, or the records cannot be written
       if (answer.type === "ack") {
         const item = placed(answer);

@@ -738,3 +738,30 @@ def test_a_lost_connection_waits_calmly_and_the_game_comes_back_when_it_does(ser
             assert [e for e in page.errors if "ERR_CONNECTION" not in e and "WebSocket" not in e] == []
     finally:
         proxy.cut()
+
+
+def test_a_tap_while_the_records_are_locked_a_moment_is_placed_when_they_are_back(tmp_path):
+    """Another program holds the database for 0.8 s as the child taps Star: the command is
+    refused (not recorded, so not applied), the page tries it again a little later, and the star
+    is placed, without the child being told anything went wrong."""
+    import sqlite3
+
+    db = tmp_path / "lock.db"
+    url = f"sqlite:///{db}"
+    add_therapist(url, "ana")
+    with live_server(url) as server, child_page(640, 360, mobile=True) as page:
+        client = server.login("ana")
+        s = client.post("/api/sessions", json={"level": "reach-the-star"}).json()
+        client.close()
+        open_play(page, server, s)
+        before = len(items(page))
+        holder = sqlite3.connect(db, timeout=5, isolation_level=None)
+        holder.execute("BEGIN EXCLUSIVE")
+        try:
+            page.tap("#star")
+            time.sleep(0.8)
+        finally:
+            holder.execute("COMMIT")
+            holder.close()
+        page.wait_for_function(f"window.bindbot.frame.items.length === {before + 1}", timeout=15_000)
+        assert "try that another way" not in page.inner_text("#say")
