@@ -14,7 +14,7 @@
     info: null, frame: null, view: null, link: null, generation: 0, seenFrame: false,
     settings: { ...DEFAULTS }, attemptS: 60, plan: null,
     stickers: { before: 0, earned: new Set() }, undo: [], pendingPlaced: [],
-    closed: null, offline: false, shownFor: null, transition: null, opener: null, queue: Promise.resolve(),
+    closed: null, closing: null, offline: false, shownFor: null, transition: null, opener: null, queue: Promise.resolve(),
     sounds: Sounds.played, spoken: Sounds.spoken,
   };
   Object.defineProperty(state, "bumpMarks", { get: () => (state.view ? state.view.bumpMarks : []) });
@@ -156,6 +156,8 @@
   }
 
   function onClosed(message) {
+    clearTimeout(state.closing);
+    state.closing = null;
     if (state.transition) return;
     if (message.why === "next") {
       // the plan moves on: the "next" message says where; if it got lost, look anyway
@@ -191,8 +193,13 @@
       state.stickers.earned.add(frame.attempt);
       renderStickers(true);
     }
-    if (frame.closed && !state.closed) onClosed({ why: "ended" });
-    update(frame);
+    if (frame.closed && !state.closed && !state.closing) {
+      // the session is over; its "closed" message, right behind, says why (a rest, the server
+      // stopping, the plan's next level): wait for it, with the controls off, before "All done"
+      state.closing = setTimeout(() => { if (!state.closed) onClosed({ why: "ended" }); }, 1500);
+      setEnabled(false);
+    }
+    if (!frame.closed) update(frame);
   }
 
   function setEnabled(on) {

@@ -765,3 +765,48 @@ def test_a_tap_while_the_records_are_locked_a_moment_is_placed_when_they_are_bac
             holder.close()
         page.wait_for_function(f"window.bindbot.frame.items.length === {before + 1}", timeout=15_000)
         assert "try that another way" not in page.inner_text("#say")
+
+
+def test_the_last_frame_does_not_decide_the_words_before_its_closed_message(server, session):
+    """A session ended for a rest: its last frame (closed) can reach the page before the
+    "closed" message that says why. The page waits for the why, with the controls off, and says
+    "Time for a rest", not "All done" (the socket's messages are held back in between)."""
+    import json
+    import re
+
+    s = session(level="reach-the-star", settings={"idle_s": 10})
+    held, sockets, closes = [], [], []
+
+    def route(ws) -> None:
+        upstream = ws.connect_to_server()
+
+        def from_server(message) -> None:
+            if isinstance(message, str) and json.loads(message).get("type") == "closed":
+                held.append(message)  # kept back until the test lets it through
+                return
+            ws.send(message)
+
+        upstream.on_message(from_server)
+        upstream.on_close(lambda code, reason: closes.append((code, reason)))  # held back too
+        ws.on_message(upstream.send)
+        sockets.append(ws)
+
+    with child_page(640, 360, mobile=True) as page:
+        page.route_web_socket(re.compile(r".*/ws/play/.*"), route)
+        open_play(page, server, s)
+        server.app.state.live.get(s["id"]).last_activity -= 100.0
+        for _ in range(150):
+            if held:
+                break
+            page.wait_for_timeout(100)
+        assert held, "the session never closed"
+        page.wait_for_timeout(500)
+        assert "All done" not in page.inner_text("#closed-text") or not page.locator("#closed-note").is_visible()
+        for control in CONTROLS:
+            assert page.locator(control).is_disabled(), control
+        sockets[-1].send(held[0])
+        page.wait_for_timeout(200)
+        code, reason = closes[-1] if closes else (1000, "")
+        sockets[-1].close(code=code, reason=reason)
+        page.wait_for_selector("#closed-note:visible", timeout=5_000)
+        assert "rest" in page.inner_text("#closed-text")
