@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import math
 import time
+from contextlib import contextmanager
+from typing import Iterator
 
 import pytest
 
@@ -491,15 +493,24 @@ def test_a_plan_moves_on_with_a_short_transition_under_the_same_code(server):
             server.client.post(f"/api/sessions/{live['id']}/end")
 
 
+# how a session ends, the session's settings for it, and what the child's note says
+ENDINGS = (("ended", {}, "All done"), ("abandoned", {"settings": {"idle_s": 10}}, "rest"))
+
+
+def end_it(server, s: dict, why: str) -> None:
+    """End a session as the therapist does ("ended") or as nobody playing does ("abandoned")."""
+    if why == "ended":
+        server.client.post(f"/api/sessions/{s['id']}/end")
+    else:
+        server.app.state.live.get(s["id"]).last_activity -= 100.0  # idle past its 10 s
+
+
 def test_an_ended_or_abandoned_session_disables_the_controls_with_a_calm_note(server, session):
-    for why, body, note in (("ended", {}, "All done"), ("abandoned", {"settings": {"idle_s": 10}}, "rest")):
+    for why, body, note in ENDINGS:
         s = session(level="reach-the-star", **body)
         with child_page() as page:
             open_play(page, server, s)
-            if why == "ended":
-                server.client.post(f"/api/sessions/{s['id']}/end")
-            else:
-                server.app.state.live.get(s["id"]).last_activity -= 100.0
+            end_it(server, s, why)
             page.wait_for_selector("#closed-note:visible", timeout=15_000)
             assert note in page.locator("#closed-text").inner_text()
             assert page.evaluate("window.bindbot.closed") == why
@@ -599,14 +610,11 @@ def test_every_note_fits_inside_the_screen(server, session, name):
         page.wait_for_selector("#closed-note:visible")
         assert "new code" in page.inner_text("#closed-text")
         note_inside(page)
-    for why, body, words in (("ended", {}, "All done"), ("abandoned", {"settings": {"idle_s": 10}}, "rest")):
+    for why, body, words in ENDINGS:
         s = session(level="reach-the-star", **body)
         with child_page(width, height, mobile=mobile) as page:
             open_play(page, server, s)
-            if why == "ended":
-                server.client.post(f"/api/sessions/{s['id']}/end")
-            else:
-                server.app.state.live.get(s["id"]).last_activity -= 100.0
+            end_it(server, s, why)
             page.wait_for_selector("#closed-note:visible", timeout=15_000)
             assert words in page.inner_text("#closed-text")
             note_inside(page)
@@ -632,6 +640,17 @@ def test_an_empty_sticker_list_leaves_no_gap_under_a_title_of_two_lines(server):
 OFFLINE = "Waiting for the game to come back"
 
 
+def drive_then_cut(page, proxy: CutProxy, s: dict) -> None:
+    """Open the play page through ``proxy``, press Go, and cut the proxy as the robot drives:
+    the page's waiting note is up when this returns."""
+    page.goto(f"{proxy.url}/play/{s['code']}")
+    page.wait_for_function("window.bindbot && window.bindbot.frame !== null")
+    page.tap("#go")
+    page.wait_for_function("window.bindbot.frame.state === 'running'")
+    proxy.cut()
+    page.wait_for_selector("#closed-note:visible", timeout=15_000)
+
+
 def test_a_server_that_goes_away_unannounced_is_waited_for_and_a_restart_says_the_code_is_gone(tmp_path):
     """The server goes away under an open page without a word (killed, or the network cut: a
     proxy in between is cut): the page says calmly that it waits for the game (on the screen and
@@ -648,12 +667,7 @@ def test_a_server_that_goes_away_unannounced_is_waited_for_and_a_restart_says_th
         s = client.post("/api/sessions", json={"level": "reach-the-star"}).json()
         client.close()
         with child_page(390, 844, mobile=True) as page:
-            page.goto(f"{proxy.url}/play/{s['code']}")
-            page.wait_for_function("window.bindbot && window.bindbot.frame !== null")
-            page.tap("#go")
-            page.wait_for_function("window.bindbot.frame.state === 'running'")
-            proxy.cut()
-            page.wait_for_selector("#closed-note:visible", timeout=15_000)
+            drive_then_cut(page, proxy, s)
             assert OFFLINE in page.inner_text("#closed-text")
             assert OFFLINE in page.inner_text("#say")
             assert page.evaluate("window.bindbot.offline") is True and page.evaluate("window.bindbot.closed") is None
@@ -683,15 +697,22 @@ def test_a_server_that_goes_away_unannounced_is_waited_for_and_a_restart_says_th
             again.stop()
 
 
+@contextmanager
+def own_server(tmp_path, name: str, level: str = "reach-the-star") -> Iterator[tuple[LiveServer, dict]]:
+    """A live server of this test's own (its own records) and one session on it."""
+    url = f"sqlite:///{tmp_path / (name + '.db')}"
+    add_therapist(url, "ana")
+    with live_server(url) as server:
+        client = server.login("ana")
+        started = client.post("/api/sessions", json={"level": level}).json()
+        client.close()
+        yield server, started
+
+
 def test_a_server_stopping_says_the_game_has_stopped(tmp_path):
     """Ctrl-C on the server: it ends the session and says why before it goes, so the page says
     the game has stopped (not that it waits), with every control off."""
-    url = f"sqlite:///{tmp_path / 'stop.db'}"
-    add_therapist(url, "ana")
-    with live_server(url) as server, child_page(640, 360, mobile=True) as page:
-        client = server.login("ana")
-        s = client.post("/api/sessions", json={"level": "reach-the-star"}).json()
-        client.close()
+    with own_server(tmp_path, "stop") as (server, s), child_page(640, 360, mobile=True) as page:
         open_play(page, server, s)
         page.tap("#go")
         page.wait_for_function("window.bindbot.frame.state === 'running'")
@@ -712,12 +733,7 @@ def test_a_lost_connection_waits_calmly_and_the_game_comes_back_when_it_does(ser
     proxy = CutProxy(server.port)
     try:
         with child_page(640, 360, mobile=True) as page:
-            page.goto(f"{proxy.url}/play/{s['code']}")
-            page.wait_for_function("window.bindbot && window.bindbot.frame !== null")
-            page.tap("#go")
-            page.wait_for_function("window.bindbot.frame.state === 'running'")
-            proxy.cut()
-            page.wait_for_selector("#closed-note:visible", timeout=15_000)
+            drive_then_cut(page, proxy, s)
             assert OFFLINE in page.inner_text("#closed-text") and OFFLINE in page.inner_text("#say")
             for control in CONTROLS:
                 assert page.locator(control).is_disabled(), control
@@ -747,12 +763,7 @@ def test_a_tap_while_the_records_are_locked_a_moment_is_placed_when_they_are_bac
     import sqlite3
 
     db = tmp_path / "lock.db"
-    url = f"sqlite:///{db}"
-    add_therapist(url, "ana")
-    with live_server(url) as server, child_page(640, 360, mobile=True) as page:
-        client = server.login("ana")
-        s = client.post("/api/sessions", json={"level": "reach-the-star"}).json()
-        client.close()
+    with own_server(tmp_path, "lock") as (server, s), child_page(640, 360, mobile=True) as page:
         open_play(page, server, s)
         before = len(items(page))
         holder = sqlite3.connect(db, timeout=5, isolation_level=None)
