@@ -14,7 +14,7 @@
     info: null, frame: null, view: null, link: null, generation: 0, seenFrame: false,
     settings: { ...DEFAULTS }, attemptS: 60, plan: null,
     stickers: { before: 0, earned: new Set() }, undo: [], pendingPlaced: [],
-    closed: null, closing: null, offline: false, shownFor: null, transition: null, opener: null, queue: Promise.resolve(),
+    closed: null, closing: null, offline: false, storeWait: false, shownFor: null, transition: null, opener: null, queue: Promise.resolve(),
     sounds: Sounds.played, spoken: Sounds.spoken,
   };
   Object.defineProperty(state, "bumpMarks", { get: () => (state.view ? state.view.bumpMarks : []) });
@@ -30,12 +30,18 @@
   const ended = (frame) => !!frame && (frame.state === "reached" || frame.state === "timeout");
 
   // ------------------------------------------------------------------ loading, plans, the end
-  async function fetchInfo(tries = 1) {
-    for (let i = 0; i < tries; i++) {
-      const info = await fetch(`/api/play/${encodeURIComponent(code)}`, { cache: "no-store" })
-        .then((r) => (r.ok ? r.json() : null)).catch(() => null);
-      if (info) return info;
-      if (i + 1 < tries) await sleep(400);
+  // the level's description for this code. `tries`: how many "no such game" answers to wait
+  // through (a plan's next session is being started); a failed request (the network, the
+  // server restarting) does not count: it is tried again for up to `patienceMs`
+  async function fetchInfo(tries = 1, patienceMs = 0) {
+    const until = performance.now() + patienceMs;
+    for (let missing = 0; missing < tries;) {
+      const answer = await fetch(`/api/play/${encodeURIComponent(code)}`, { cache: "no-store" })
+        .then(async (r) => (r.ok ? r.json() : r.status === 404 ? "missing" : null)).catch(() => null);
+      if (answer && answer !== "missing") return answer;
+      if (answer === "missing") missing += 1;
+      else if (performance.now() > until) return null;
+      if (missing < tries) await sleep(400);
     }
     return null;
   }
@@ -47,6 +53,7 @@
     state.closed = state.closed || "not-open";
     main.classList.add("not-open");
     showNote("Ask your grown-up for a new code.");
+    say("This game is not open right now. Ask your grown-up for a new code.", false);
     setEnabled(false);
   }
 
@@ -80,6 +87,14 @@
     const proto = location.protocol === "https:" ? "wss" : "ws";
     state.link = Arena.stream(`${proto}://${location.host}/ws/play/${encodeURIComponent(code)}`, {
       hello: mine((hello) => {
+        // the plan moved on while the page was away (its "next" message went nowhere): this
+        // code now plays the next level; take it up as the "next" message would have
+        const step = (plan) => (plan ? plan.step : null);
+        if ("plan" in hello && state.plan && step(hello.plan) !== step(state.plan) && !state.transition) {
+          cameBack();
+          onNext({ step: step(hello.plan), of: hello.plan ? hello.plan.of : 0 });
+          return;
+        }
         cameBack();
         if (hello.settings) applySettings(hello.settings);
         if (hello.attempt_s) state.attemptS = Number(hello.attempt_s);
@@ -111,12 +126,32 @@
   function cameBack() {
     if (!state.offline) return;
     state.offline = false;
+    state.storeWait = false;  // the frames say again whether the records can be written
     main.classList.remove("offline");
     if (state.closed) return;
     $("closed-note").hidden = true;
     setEnabled(true);
     if (state.frame) update(state.frame);
     say("The game is back.", false);
+  }
+
+  // The records cannot be written (another program holds them, the disk is full): the robot
+  // waits, and so does the page, calmly, with nothing to press, until the frames say it is over
+  const STORE_TEXT = "Just a moment… the robot is waiting.";
+  function storeWaits() {
+    if (state.storeWait || state.closed || state.offline || state.transition) return;
+    state.storeWait = true;
+    showNote(STORE_TEXT);
+    say(STORE_TEXT, false);
+    setEnabled(false);
+  }
+  function storeBack() {
+    if (!state.storeWait) return;
+    state.storeWait = false;
+    if (state.closed || state.offline) return;
+    $("closed-note").hidden = true;
+    setEnabled(true);
+    say("Off we go again.", false);
   }
 
   function applySettings(settings) {
@@ -143,7 +178,7 @@
     $("next-title").textContent = "Next game";
     $("next-go").disabled = true;
     if (!nextCard.open) nextCard.showModal();
-    const info = await fetchInfo(25);
+    const info = await fetchInfo(25, 120_000);
     if (!info) { nextCard.close(); state.transition = null; notOpen(); return; }
     state.stickers.before = stickerCount();
     state.stickers.earned = new Set();
@@ -199,17 +234,22 @@
       state.closing = setTimeout(() => { if (!state.closed) onClosed({ why: "ended" }); }, 1500);
       setEnabled(false);
     }
+    if (frame.store_ok === false) storeWaits();
+    else storeBack();
     if (!frame.closed) update(frame);
   }
 
   function setEnabled(on) {
+    // a control about to go off keeps no focus it would drop to the page: the note takes it
+    if (!on && CONTROLS.some((id) => document.activeElement === $(id)) && !$("closed-note").hidden) $("closed-note").focus();
     for (const id of CONTROLS) $(id).disabled = !on;
     for (const id of ["play-again", "next", "close-card"]) $(id).disabled = !on && id !== "close-card";
     canvas.setAttribute("aria-disabled", on ? "false" : "true");
+    canvas.tabIndex = on ? 0 : -1;  // off: not a Tab stop either
   }
 
   function update(frame) {
-    if (state.closed || state.offline) return;
+    if (state.closed || state.offline || state.storeWait) return;
     const running = frame.state === "running";
     $("go").disabled = running;
     $("stop").disabled = !running;
@@ -351,7 +391,7 @@
     return answer;
   }
   // what a command that could not be done says (not the layout's "no": that is `refused`)
-  const failed = (answer) => (answer.error === "not connected" || state.offline ? OFFLINE_TEXT : "Let's try that another way.");
+  const failed = (answer) => (answer.error === "not connected" || state.offline ? OFFLINE_TEXT : answer.store ? STORE_TEXT : "Let's try that another way.");
 
   function itemsNow() {
     const frameItems = state.frame ? state.frame.items : state.info.level.items.map((item, i) => ({ id: i + 1, ...item }));
@@ -492,7 +532,7 @@
   };
 
   function onTray(event) {
-    if (event.currentTarget.disabled || state.closed || state.offline) return;
+    if (event.currentTarget.disabled || state.closed || state.offline || state.storeWait) return;
     drag = { kind: event.currentTarget.dataset.kind, pointerId: event.pointerId, startX: event.clientX, startY: event.clientY, moved: false, fromTray: true };
     Sounds.say(event.currentTarget.dataset.say);
     event.preventDefault();
@@ -503,7 +543,7 @@
   $("block").addEventListener("click", (e) => { if (e.detail === 0) placeSomewhere("box", { focusArena: true }); });
 
   canvas.addEventListener("pointerdown", (event) => {
-    if (state.closed || state.offline || !state.view) return;
+    if (state.closed || state.offline || state.storeWait || !state.view) return;
     const [x, y] = state.view.world(event.clientX, event.clientY);
     const item = state.view.itemAt(x, y);
     if (!item) return;
@@ -544,7 +584,7 @@
 
   // keyboard on the arena: N chooses the next piece, arrows move it, Delete takes it away
   canvas.addEventListener("keydown", (event) => {
-    if (state.closed || state.offline || !state.view) return;
+    if (state.closed || state.offline || state.storeWait || !state.view) return;
     const view = state.view;
     const items = (state.frame ? state.frame.items : []).filter((i) => !i.collected);
     const choose = (item) => { view.selected = item ? item.id : null; if (item) Sounds.say(item.kind === "target" ? "Star" : "Block"); };

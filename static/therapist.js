@@ -140,6 +140,9 @@
     $("login-lapsed").textContent = text;
     $("login-lapsed").hidden = false;
     $("login-box").hidden = false;
+    $("password").value = "";  // a lapsed login is renewed by someone who knows the password
+    $("app").inert = true;  // what is behind the login box can be seen, not used, until then
+    $("who").inert = true;
     if (state.live && !state.ended) {  // an ended session keeps its "ended"
       $("live-controls").disabled = true;
       $("live").classList.add("ended");
@@ -190,6 +193,7 @@
     clearErrors($("login"));
     try {
       await api("POST", "/api/login", { username: $("username").value, password: $("password").value });
+      $("password").value = "";  // never left in the form for the next person at the tablet
       if (state.loggedOut) location.reload(); else start();  // after a lapse: the page afresh (the session watched may be gone)
     }
     catch (error) { showError(error, $("login"), $("login-error")); }
@@ -561,7 +565,7 @@
     if (viewer.open) viewer.close();
     state.live = live; state.frame = null; state.view = null; state.hellos = 0;
     state.seen = new Set(); state.planSummary = null;
-    for (const id of Object.keys(tuning)) { clearTimeout(tuning[id].timer); delete tuning[id]; }
+    dropTunes();
     state.attemptS = live.attempt_s ?? null;
     setEnded(false);
     clearErrors($("live"));
@@ -775,7 +779,13 @@
     t.sending = true; t.sent = value;
     try { await command({ tune: { [key]: value } }, $(id)); }
     finally { t.sending = false; t.last = performance.now(); }
+    if (tuning[id] !== t) return;  // dropped meanwhile (a profile chosen): nothing more to send
     if (Number($(id).value) !== t.sent && t.timer == null) tuneNow(id, key);  // moved meanwhile: its final value
+  }
+  // forget every slider's waiting change, and let the echoes move the sliders again
+  function dropTunes() {
+    for (const id of Object.keys(tuning)) { clearTimeout(tuning[id].timer); delete tuning[id]; }
+    state.dragging = null;
   }
 
   async function command(cmd, control) {
@@ -794,6 +804,7 @@
   }
 
   $("live-profile-select").addEventListener("change", () => {
+    dropTunes();  // a slider's change still waiting must not undo the profile chosen after it
     const name = $("live-profile-select").value;
     const custom = state.profiles.find((p) => p.name === name && !["typical", "visual-delayed", "proprio-delayed"].includes(p.name));
     command({ profile: custom || name }, $("live-profile-select"));

@@ -821,3 +821,117 @@ def test_the_last_frame_does_not_decide_the_words_before_its_closed_message(serv
         sockets[-1].close(code=code, reason=reason)
         page.wait_for_selector("#closed-note:visible", timeout=5_000)
         assert "rest" in page.inner_text("#closed-text")
+
+
+def move_on_when_reached(client, started: dict) -> None:
+    """The therapist's "next level", as soon as the plan allows it (the attempt has ended)."""
+    deadline = time.monotonic() + 60
+    while (answer := client.post(f"/api/sessions/{started['id']}/next")).status_code == 409:
+        assert time.monotonic() < deadline, answer.text
+        time.sleep(0.3)
+    assert answer.status_code == 200, answer.text
+
+
+def test_a_plan_moving_on_while_the_page_is_away_is_taken_up_when_it_is_back(tmp_path):
+    """The child's connection is down when the therapist moves the plan on: the "next" message
+    goes nowhere. When the page is back, the code's hello is for the next level, and the page
+    takes it up as the "next" message would have (the next level drawn and named), instead of
+    driving the new session under the old drawing."""
+    url = f"sqlite:///{tmp_path / 'plan.db'}"
+    add_therapist(url, "ana")
+    with live_server(url) as server:
+        client = server.login("ana")
+        plan = [{"level": "reach-the-star"}, {"level": "around-the-block"}]
+        started = client.post("/api/sessions", json={"plan": plan}).json()
+        proxy = CutProxy(server.port)
+        try:
+            with child_page(640, 360, mobile=True) as page:
+                drive_then_cut(page, proxy, started)
+                move_on_when_reached(client, started)
+                proxy.mend()
+                page.wait_for_function("window.bindbot.info && window.bindbot.info.level.name === 'around-the-block'", timeout=20_000)
+                page.wait_for_function("window.bindbot.frame !== null && window.bindbot.offline === false")
+                assert page.evaluate("window.bindbot.plan.step") == 2
+        finally:
+            proxy.cut()
+            client.close()
+
+
+def test_the_level_waits_through_a_long_network_gap_in_a_plans_move(tmp_path):
+    """The plan moves on and the page cannot fetch the next level for 13 s (the network): it
+    keeps trying, and shows the next level when it can, never "not open" for a live code."""
+    url = f"sqlite:///{tmp_path / 'gap.db'}"
+    add_therapist(url, "ana")
+    with live_server(url) as server:
+        client = server.login("ana")
+        started = client.post("/api/sessions", json={"plan": [{"level": "reach-the-star"}, {"level": "around-the-block"}]}).json()
+        blocked = {"on": False}
+
+        def gate(route) -> None:
+            if blocked["on"]:
+                route.abort()
+            else:
+                route.continue_()
+
+        with child_page(640, 360, mobile=True) as page:
+            page.route("**/api/play/*", gate)
+            open_play(page, server, started)
+            page.tap("#go")
+            blocked["on"] = True
+            move_on_when_reached(client, started)
+            page.wait_for_timeout(13_000)
+            assert "not open" not in page.inner_text("#title")
+            blocked["on"] = False
+            page.wait_for_function("window.bindbot.info.level.name === 'around-the-block'", timeout=15_000)
+        client.close()
+
+
+def test_records_locked_for_long_make_the_page_wait_calmly_and_go_on_after(tmp_path):
+    """Another program holds the database for 3 s: the robot waits, and so does the child's page:
+    a calm note, nothing to press (no "try another way"); then everything comes back on."""
+    import sqlite3
+
+    db = tmp_path / "long.db"
+    with own_server(tmp_path, "long") as (server, s), child_page(640, 360, mobile=True) as page:
+        open_play(page, server, s)
+        holder = sqlite3.connect(db, timeout=5, isolation_level=None)
+        holder.execute("BEGIN EXCLUSIVE")
+        try:
+            page.tap("#star")  # the tap that finds the records locked
+            page.wait_for_function("window.bindbot.storeWait === true", timeout=10_000)
+            assert "Just a moment" in page.inner_text("#closed-text") and page.locator("#closed-note").is_visible()
+            for control in CONTROLS:
+                assert page.locator(control).is_disabled(), control
+            page.wait_for_timeout(2_000)
+            assert "another way" not in page.inner_text("#say")
+        finally:
+            holder.execute("COMMIT")
+            holder.close()
+        page.wait_for_function("window.bindbot.storeWait === false", timeout=10_000)
+        page.wait_for_selector("#closed-note", state="hidden")
+        page.wait_for_selector("#star:enabled")
+        before = len(items(page))
+        page.tap("#star")
+        page.wait_for_function(f"window.bindbot.frame.items.length === {before + 1}")
+
+
+def test_going_offline_keeps_the_keyboard_somewhere_and_not_open_is_said(server, session):
+    """The focused Star button goes off with the connection: focus moves to the note, not to the
+    page; the arena is no Tab stop while off. A code that is not open says so in the live region."""
+    s = session(level="reach-the-star")
+    proxy = CutProxy(server.port)
+    try:
+        with child_page(640, 360, mobile=True) as page:
+            page.goto(f"{proxy.url}/play/{s['code']}")
+            page.wait_for_function("window.bindbot && window.bindbot.frame !== null")
+            page.focus("#star")
+            proxy.cut()
+            page.wait_for_selector("#closed-note:visible", timeout=15_000)
+            assert page.evaluate("document.activeElement.id") == "closed-note"
+            assert page.evaluate("document.getElementById('arena').tabIndex") == -1
+    finally:
+        proxy.cut()
+    with child_page(640, 360, mobile=True) as page:
+        page.goto(f"{server.url}/play/ZZZZZZZZ")
+        page.wait_for_selector("#closed-note:visible")
+        assert "new code" in page.inner_text("#say")

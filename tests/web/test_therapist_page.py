@@ -576,6 +576,13 @@ def test_a_server_restart_logs_the_page_out_and_it_says_so_plainly(database):
             page.wait_for_selector("#login-box:not([hidden])", timeout=20_000)
             lapsed = page.inner_text("#login-lapsed")
             assert "logged out" in lapsed and "server restarted" in lapsed and "Log in again" in lapsed, lapsed
+            assert page.input_value("#password") == ""  # the login is not renewed by pressing Log in
+            assert page.evaluate("document.getElementById('app').inert && document.getElementById('who').inert")
+            page.keyboard.press("Tab")
+            page.keyboard.press("Tab")
+            page.keyboard.press("Tab")  # name, password, Log in: then nothing behind the box
+            assert page.evaluate("!document.getElementById('app').contains(document.activeElement)")
+            page.focus("#username")
             page.wait_for_timeout(300)
             assert "log in first" not in page.inner_text("body").lower()
             assert page.inner_text("#live-state") != "running"
@@ -654,6 +661,22 @@ def test_a_delay_slider_held_by_the_keyboard_is_not_moved_back_and_its_tunes_are
         assert 1 <= changes <= 5, changes
         assert float(page.input_value("#vd")) == 3.0  # and the last echo leaves it there
         assert page.inner_text("#live-error") == ""
+
+
+def test_a_profile_chosen_after_a_slider_move_is_the_one_that_stands(database):
+    """A few presses on a delay slider, then at once a profile from the list: the slider's change
+    still waiting to be sent is dropped, so the engine runs that profile, not a custom one."""
+    with live_server(database) as server, browser_page(1280, 1000) as page:
+        log_in(page, server)
+        session = start_on_page(page, "reach-the-star", profile="visual-delayed")
+        page.focus("#pd")
+        for _ in range(10):
+            page.keyboard.press("ArrowRight")
+        page.select_option("#live-profile-select", "typical")
+        page.wait_for_timeout(1500)
+        profile = server.ask(session, "describe")["profile"]
+        assert profile["name"] == "typical" and profile["proprio_delay_s"] == 0.0, profile
+        assert page.input_value("#pd") == "0"  # the echo of the profile moves the slider back
 
 
 WIDER_THAN_THE_SCREEN = """(width) => [...document.querySelectorAll('body *')]
