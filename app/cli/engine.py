@@ -8,7 +8,8 @@ import json
 import sys
 from pathlib import Path
 
-from app.cli.input import UsageError, read_json, staged
+from app.cli.input import UsageError, read_json
+from app.cli.output import staged
 from engine.params import WINDOW
 
 

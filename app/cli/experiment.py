@@ -6,7 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from app.cli.input import UsageError, check_out_dir, check_scheduler, staged
+from app.cli.input import UsageError, check_scheduler
+from app.cli.output import check_out_dir, staged
 from engine.experiments.registry import CHOICES, EPUCK_NAMES, NAMES, min_trials
 
 MAX_TRIALS = 1000
@@ -47,7 +48,8 @@ def _experiment(args: argparse.Namespace) -> int:
         check_out_dir(args.out)
         return _on_dask(args, progress)
     # made aside and moved into --out at the end: a killed run leaves the last complete one
-    with staged(args.out) as work:
+    # a single experiment rewrites files a report of 'all' describes: that report goes with them
+    with staged(args.out, replaces=() if args.name == "all" else ("report.md", "report.json")) as work:
         if args.name == "all":
             found = run_all(work, args.trials, args.seed, progress)
         else:

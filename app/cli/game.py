@@ -14,7 +14,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from app.cli.input import UsageError, add_database_option, check_out_file, print_json, print_table, read_json, staged, write_file
+from app.cli.input import UsageError, add_database_option, print_json, print_table, read_json
+from app.cli.output import check_out_file, staged, write_file
 
 if TYPE_CHECKING:  # imported where used: each command loads only what it needs
     from game.profiles import Profile
@@ -288,7 +289,7 @@ def _export(args: argparse.Namespace, read: Callable[[], Any]) -> int:
     if args.out is None:
         print_json(data)
     else:
-        write_file(args.out, json.dumps(data, indent=1) + "\n")
+        write_file(args.out, json.dumps(data, indent=1) + "\n", force=args.force)
         print(json.dumps({"out": str(args.out)}))
     return 0
 

@@ -1,15 +1,12 @@
-"""Input handling shared by the commands: the one-line error and reading JSON files."""
+"""Input handling shared by the commands: the one-line error, the shared options, reading JSON
+files and printing tables (where they write: ``app.cli.output``)."""
 
 from __future__ import annotations
 
 import argparse
 import json
 import os
-import shutil
 import sys
-import tempfile
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -47,87 +44,6 @@ def read_json(path: Path) -> object:
         raise UsageError(f"{path}: nested too deeply to read") from None
     except ValueError:  # an integer of more digits than Python converts (4300)
         raise UsageError(f"{path}: holds a number too long to read (over {sys.get_int_max_str_digits()} digits)") from None
-
-
-def check_out_file(out: Path, force: bool = False, option: str = "--out") -> Path:
-    """Make sure ``out`` can be written as a new file (an existing one only with ``force``),
-    before a command reads or records anything."""
-    if out.is_dir():
-        raise UsageError(f"{option}: {out} is a folder; give a file name")
-    if out.exists() and not force:
-        raise UsageError(f"{option}: {out} exists; give a new name, or --force to replace it")
-    check_out_dir(out.parent if str(out.parent) else Path("."), option)
-    return out
-
-
-def write_file(out: Path, text: str, option: str = "--out") -> None:
-    """Write ``text`` to ``out`` whole or not at all: a temporary file beside it, then renamed
-    over it (a killed process leaves the old file, or none, never half a file)."""
-    tmp = None
-    try:
-        with tempfile.NamedTemporaryFile("w", encoding="utf-8", dir=out.parent, prefix=f".{out.name}.", delete=False) as tmp:
-            tmp.write(text)
-        os.replace(tmp.name, out)
-    except OSError as error:
-        if tmp is not None:
-            Path(tmp.name).unlink(missing_ok=True)
-        raise UsageError(f"{option}: cannot write {out}: {error.strerror or error}") from None
-
-
-def check_out_dir(out: Path, option: str = "--out") -> Path:
-    """Make sure ``out`` is a folder this process can write, before a command runs or records
-    anything: created if missing (with its parents), else a one-line UsageError saying why not."""
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"{option}: {out} exists and is not a folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=out, prefix=".bindbot-check-"):
-            pass
-    except NotADirectoryError:
-        raise UsageError(f"{option}: cannot create {out}: a part of the path is a file, not a folder") from None
-    except OSError as error:
-        raise UsageError(f"{option}: cannot write to {out}: {error.strerror or error}") from None
-    return out
-
-
-@contextmanager
-def staged(out: Path, option: str = "--out") -> Iterator[Path]:
-    """Where a command makes its results: a hidden folder inside ``out``, whose files are moved
-    into ``out`` only once all of them are made. A killed or failed run leaves ``out`` as it was
-    (the last complete results, or nothing), never a mix of two runs or half a picture; a folder
-    this call created is removed again when the command fails before anything is in it."""
-    created = not out.exists()
-    check_out_dir(out, option)
-    for stale in out.glob(".partial-*"):  # a killed run's (its process is gone)
-        if not _alive(stale.name.split("-")[1]):
-            shutil.rmtree(stale, ignore_errors=True)
-    work = Path(tempfile.mkdtemp(dir=out, prefix=f".partial-{os.getpid()}-"))
-    try:
-        yield work
-    except BaseException:
-        shutil.rmtree(work, ignore_errors=True)
-        if created:
-            try:
-                out.rmdir()  # only if empty
-            except OSError:
-                pass
-        raise
-    for made in sorted(work.iterdir()):
-        target = out / made.name
-        if made.is_dir() and target.is_dir() and not target.is_symlink():
-            shutil.rmtree(target)
-        os.replace(made, target)
-    work.rmdir()
-
-
-def _alive(pid: str) -> bool:
-    try:
-        os.kill(int(pid), 0)
-    except (ValueError, ProcessLookupError):
-        return False
-    except PermissionError:  # another user's process
-        return True
-    return True
 
 
 DASK_SCHEMES = ("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")

@@ -7,7 +7,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from app.cli.input import UsageError, check_out_dir, check_scheduler, read_json
+from app.cli.input import UsageError, check_scheduler, read_json
+from app.cli.output import check_out_dir
 
 LOG_EVERY_S = 60.0  # one progress line a minute when stderr is not a terminal
 

@@ -191,7 +191,7 @@ def test_a_killed_experiment_leaves_the_last_complete_run_and_the_next_run_tidie
                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 120
-        while not any(p.is_file() for p in out.glob(".partial-*/*")):  # the killed run made something
+        while not any(p.is_file() for p in out.glob(".bindbot-partial-*/*")):  # the killed run made something
             assert child.poll() is None and time.monotonic() < deadline
             time.sleep(0.1)
         child.send_signal(signal.SIGKILL)
@@ -206,9 +206,10 @@ def test_a_killed_experiment_leaves_the_last_complete_run_and_the_next_run_tidie
 
     result = bindbot("experiment", "response-time", "--trials", "2", "--out", str(out))
     assert result.returncode == 0, result.stderr
-    assert not list(out.glob(".partial-*"))  # the killed run's hidden folder is gone
+    assert not list(out.glob(".bindbot-partial-*"))  # the killed run's hidden folder is gone
     assert json.loads((out / "response-time.json").read_text())["delays_s"]
-    assert (out / "response-time.png").read_bytes()[:4] == b"\x89PNG" and (out / "report.md").read_text() == "the earlier run"
+    assert (out / "response-time.png").read_bytes()[:4] == b"\x89PNG"
+    assert not (out / "report.md").exists()  # it described files this run rewrote: gone with them
 
 
 def test_a_refused_command_leaves_no_folder_behind(tmp_path):
