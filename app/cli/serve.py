@@ -132,9 +132,17 @@ def _serve(args: argparse.Namespace) -> int:
     for what, host in (("", args.host), ("the viser console ", args.viser_host if viser_port else "127.0.0.1")):
         if host not in ("127.0.0.1", "localhost", "::1"):
             print(f"bindbot: note: {what}listening on {host}, reachable from other machines", file=sys.stderr)
-    server(app, args.host, port).run()
-    print("bindbot: stopped; live sessions were recorded as ended", flush=True)
-    return 0
+    code = 0
+    try:
+        server(app, args.host, port).run()
+    except KeyboardInterrupt:  # uvicorn raises the Ctrl-C again once it has stopped everything
+        code = 130
+    missed = app.state.live.not_recorded_at_end
+    if missed:
+        print(f"bindbot: stopped; {missed} live session(s) could not be recorded as ended (the records could not be written); the next start marks them interrupted", file=sys.stderr, flush=True)
+    else:
+        print("bindbot: stopped; live sessions were recorded as ended", flush=True)
+    return code
 
 
 def _therapist_create(args: argparse.Namespace) -> int:

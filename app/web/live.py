@@ -135,6 +135,19 @@ class RateLimiter:
         return False
 
 
+CLOSED_REASONS = {
+    "ended": "the session has ended",
+    "abandoned": "nobody played for a while, so the session ended itself",
+    "next": "the plan moved on to its next level",
+    "server": "the server is shutting down",
+}
+
+
+def closed_message(why: str) -> str:
+    """The one builder of a socket's last message: why its session closed."""
+    return json.dumps({"type": "closed", "reason": CLOSED_REASONS.get(why, "the session has ended"), "why": why})
+
+
 class Watcher:
     """One client's view of a live session: its bounded queue of encoded frames, and its replies
     (to its own commands), which go out before frames. The loop and the socket's reader only
@@ -261,6 +274,7 @@ class LiveSession:
     started: float = field(default_factory=time.time)
     state: str = "ready"
     closed: bool = False
+    closed_told: bool = False  # its watchers were sent "closed" already (end_all, records away)
     ghost: str | None = None
     settings: PlaySettings = field(default_factory=PlaySettings)
     plan: LivePlan | None = None
@@ -376,6 +390,7 @@ class LiveSessions:
         self.shards: list[Shard] = []
         self.writer: RecordWriter | None = None
         self.condition: StoreCondition = CONDITION_OK
+        self.not_recorded_at_end = 0  # sessions end_all could not record as ended (the store away)
         self.restarts = 0
         self.on_condition: list[Callable[[StoreCondition], None]] = []
         self._by_id: dict[int, LiveSession] = {}
@@ -587,6 +602,12 @@ class LiveSessions:
             try:
                 await self.end(live.id, why="server")
             except Exception:
+                # its watchers are still told the server is stopping; its record is not ended
+                live.closed, live.ended_because, live.closed_told = True, "server", True
+                for watcher in list(live.watchers):
+                    if isinstance(watcher, Watcher):
+                        watcher.reply(closed_message("server"))
+                self.not_recorded_at_end += 1
                 self._drop(live)
         return len(lives)
 

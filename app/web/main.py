@@ -111,13 +111,19 @@ def uvicorn_options() -> dict[str, Any]:
 
 
 SHUTDOWN_FLUSH_S = 2.0  # how long the watchers of ended sessions get to send their last frames
+SHUTDOWN_CLEANUP_S = 10.0  # on a forced stop: how long the workers, writer and pool get to stop
 
 
 class Server(uvicorn.Server):
     """uvicorn's server for this app (``bindbot serve``, the tests, the load benchmark). On
     Ctrl-C or SIGTERM uvicorn closes every socket with 1012 before the app's own shutdown runs;
     this one first ends the live sessions (each recorded as ended by "server") and lets their
-    watchers send the last frame and ``{"type": "closed", "why": "server"}``."""
+    watchers send the last frame and ``{"type": "closed", "why": "server"}``.
+
+    A second Ctrl-C (uvicorn's force exit) stops waiting: sessions not ended by then are marked
+    interrupted at the next start. The app's own shutdown still runs (uvicorn skips it on a
+    force exit), so the engine workers, the console, the record writer and the picture pool
+    stop and the process ends."""
 
     def __init__(self, config: uvicorn.Config, live: LiveSessions) -> None:
         super().__init__(config)
@@ -126,11 +132,21 @@ class Server(uvicorn.Server):
     async def shutdown(self, sockets: list[socket.socket] | None = None) -> None:
         lives = self.live.all()
         if lives:
-            await self.live.end_all()
+            ending = asyncio.ensure_future(self.live.end_all())
+            while not ending.done() and not self.force_exit:
+                await asyncio.sleep(0.02)
+            if not ending.done():
+                ending.cancel()
             deadline = time.monotonic() + SHUTDOWN_FLUSH_S
-            while any(w.role != "console" for live in lives for w in live.watchers) and time.monotonic() < deadline:
+            while any(w.role != "console" for live in lives for w in live.watchers) and time.monotonic() < deadline and not self.force_exit:
                 await asyncio.sleep(0.02)
         await super().shutdown(sockets)
+        if self.force_exit and self.started:  # uvicorn skipped the app's shutdown: run it anyway
+            try:
+                async with asyncio.timeout(SHUTDOWN_CLEANUP_S):
+                    await self.lifespan.shutdown()
+            except TimeoutError:
+                logging.getLogger("uvicorn.error").error("bindbot: the app's shutdown took over %g s; stopping anyway", SHUTDOWN_CLEANUP_S)
 
 
 def server(app: FastAPI, host: str, port: int) -> Server:

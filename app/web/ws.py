@@ -24,7 +24,7 @@ from starlette.websockets import WebSocketDisconnected
 from app.web.auth import websocket_user
 from app.web.engine_worker import child_description
 from app.web import plans
-from app.web.live import LiveSession, LiveSessions, Refused, Watcher
+from app.web.live import LiveSession, LiveSessions, Refused, Watcher, closed_message
 from app.web.shards import WorkerGone
 from engine.params import timing_json
 from game.store.writer import NotRecorded
@@ -37,12 +37,6 @@ CLOSE_NOT_FOUND = 4404
 CLOSE_UNAUTHORIZED = 4401
 CLOSE_FULL = 4503
 CLOSE_TOO_MANY = 4429
-CLOSED_REASONS = {
-    "ended": "the session has ended",
-    "abandoned": "nobody played for a while, so the session ended itself",
-    "next": "the plan moved on to its next level",
-    "server": "the server is shutting down",
-}
 STRIKE_WINDOW_S = 10.0  # a socket refused Limits.strikes_before_disconnect times within this is closed
 
 
@@ -125,7 +119,8 @@ async def _send(websocket: WebSocket, watcher: Watcher) -> None:
         await websocket.send_text(message)
         if watcher.live.closed and watcher.queue.empty() and not watcher.replies:
             why = watcher.live.ended_because or "ended"
-            await websocket.send_text(json.dumps({"type": "closed", "reason": CLOSED_REASONS.get(why, "the session has ended"), "why": why}))
+            if not watcher.live.closed_told:
+                await websocket.send_text(closed_message(why))
             return
 
 

@@ -32,7 +32,8 @@ def test_serve_binds_the_console_to_localhost_unless_viser_host_is_given(monkeyp
 
     seen = []
     monkeypatch.chdir(tmp_path)  # serve opens its default database (./data/bindbot.db) first
-    monkeypatch.setattr(app.web.main, "create_app", lambda settings: seen.append(settings) or object())
+    app_made = SimpleNamespace(state=SimpleNamespace(live=SimpleNamespace(not_recorded_at_end=0)))
+    monkeypatch.setattr(app.web.main, "create_app", lambda settings: seen.append(settings) or app_made)
     monkeypatch.setattr(app.web.main, "server", lambda *a: SimpleNamespace(run=lambda: None))
     assert main(["serve", "--host", "0.0.0.0"]) == 0
     assert seen[-1].viser_host == "127.0.0.1"
