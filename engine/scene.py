@@ -93,7 +93,7 @@ def scene_around(start: Start, target: Target, boxes: tuple[Box, ...] = ()) -> S
     ``SCENE_REACH_M`` of the origin, the target off the robot's start, at most
     ``MAX_SCENE_OBSTACLES`` obstacles."""
     for name, x, y in (("start", start.x, start.y), ("target", target.x, target.y), *((f"obstacle #{i + 1}", b.x, b.y) for i, b in enumerate(boxes))):
-        if not (abs(x) <= SCENE_REACH_M and abs(y) <= SCENE_REACH_M):
+        if not math.hypot(x, y) <= SCENE_REACH_M:  # (a NaN fails too)
             raise ValueError(f"{name}: ({x:g}, {y:g}) is more than {SCENE_REACH_M:g} m from the origin")
     if math.hypot(target.x - start.x, target.y - start.y) <= ROBOT_RADIUS_M + target.radius:
         raise ValueError(f"target: ({target.x:g}, {target.y:g}) is on the robot's start ({start.x:g}, {start.y:g})")

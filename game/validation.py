@@ -52,8 +52,10 @@ def _only_true(value: bool) -> bool:
 Flag = Annotated[StrictBool, AfterValidator(_only_true), Field(json_schema_extra={"const": True})]
 
 
-_CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f]")  # all but tab and newline
-_CONTROL_OR_BREAK = re.compile(r"[\x00-\x1f\x7f]")
+# C0 and C1 controls and Unicode's own line and paragraph separators; text with lines keeps tab,
+# newline and carriage return (a description typed on Windows)
+_CONTROL = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f]")
+_CONTROL_OR_BREAK = re.compile(r"[\x00-\x1f\x7f-\x9f\u2028\u2029]")
 
 
 def text(max_length: int, *, lines: bool = False) -> Any:

@@ -200,3 +200,14 @@ def test_pieces_never_stack_but_walls_may_be_built_edge_to_edge():
         layout.place(BoxItem(kind="box", x=0.0, y=0.7, width=0.08, height=0.08))
     layout.place(BoxItem(kind="box", x=0.1, y=0.7, width=0.1, height=0.1))  # edge to edge: a wall
     assert len(layout.items) == 3
+
+
+def test_a_description_may_have_lines_but_no_control_characters():
+    from game.levels import parse_level
+    from game.validation import GameError
+
+    base = builtin_levels()["reach-the-star"].to_json()
+    assert parse_level({**base, "name": "mine", "description": "first line\r\nsecond\tline"}, "level").description.startswith("first")
+    for bad in ("a\x00b", "a\x85b", "bell\x07"):
+        with pytest.raises(GameError, match="level.description: must not contain control characters"):
+            parse_level({**base, "name": "mine", "description": bad}, "level")

@@ -136,6 +136,8 @@ def test_refusals_name_what_the_person_wrote_and_nothing_internal(ana):
     assert post("/api/sessions", json={"seed": "3"}) == ("seed: must be an integer (got '3')", "seed")  # as /api/compare
     assert post("/api/children", json={"code": "C-9", "nickname": "a\u0000b"})[1] == "nickname"
     assert post("/api/children", json={"code": "C-9", "nickname": "two\nlines"})[1] == "nickname"
+    for sneaky in ("a\u0085b", "a\u2028b", "a\x7fb"):  # C1 controls and Unicode's line separator too
+        assert post("/api/children", json={"code": "C-9", "nickname": sneaky})[1] == "nickname", sneaky
     long = post("/api/children", json={"code": "C-9", "nickname": "x" * 100})[0]
     assert long.endswith("...')") and len(long) < 140  # cut short inside its quotes
     assert "UUID" in _refusal(ana.get("/api/plans/0"))[0]
