@@ -33,11 +33,16 @@ MAX_STEPS = 10_000_000  # a spec's steps over all its phases
 # float64: 10,000 cells are 0.8 GB), and the work is cells x steps. One field of the largest
 # size fits; sixteen of them (13 GB) would take the machine down.
 MAX_TOTAL_WEIGHTS = MAX_SIZE**2  # the sum of size**2 over the specs
-MAX_TOTAL_CELL_STEPS = 20_000_000_000  # the sum of size x steps (minutes of batched work)
+# the sum of size x steps: about 2e7 cell-steps a second here (2,000 cells x 2,000 steps in
+# 0.2 s), so the cap is under two minutes of work; 2e10 would have been a quarter of an hour
+MAX_TOTAL_CELL_STEPS = 2_000_000_000
 PROGRESS_CHUNK = 10_000  # steps between progress updates
 
 Finite = Annotated[float, PydanticField(allow_inf_nan=False)]
 Positive = Annotated[float, PydanticField(gt=0, allow_inf_nan=False)]
+# a width in cells: from a point (a thousandth of a cell) to far flatter than the largest field;
+# outside that the Gaussians over- or underflow (a width of 1e308 broke the kernel's cut-off)
+Width = Annotated[float, PydanticField(ge=1e-3, le=10 * MAX_SIZE, allow_inf_nan=False)]
 
 
 class _Strict(BaseModel):
@@ -55,16 +60,16 @@ class SigmoidSpec(_Strict):
 
 class GaussKernelSpec(_Strict):
     type: Literal["gauss"]
-    sigma: Positive
+    sigma: Width
     amplitude: Finite
     global_: Finite = PydanticField(0.0, alias="global")
 
 
 class MexicanHatKernelSpec(_Strict):
     type: Literal["mexican_hat"]
-    sigma_exc: Positive
+    sigma_exc: Width
     amplitude_exc: Finite
-    sigma_inh: Positive
+    sigma_inh: Width
     amplitude_inh: Finite
     global_: Finite = PydanticField(0.0, alias="global")
 
@@ -78,7 +83,7 @@ class GlobalKernelSpec(_Strict):
 
 class StimulusSpec(_Strict):
     position: Finite
-    sigma: Positive
+    sigma: Width
     amplitude: Finite
 
 

@@ -44,7 +44,8 @@ class _Bar:
 
 
 class PeriodicLog:
-    """``label: done/total unit, rate unit/s, ETA, note`` every ``every_s`` seconds, and at the end."""
+    """``label: done/total unit, rate unit/s, ETA, note`` every ``every_s`` seconds, and at the end
+    of a run that printed one (a short run prints nothing)."""
 
     def __init__(self, total: int, label: str, unit: str, every_s: float, stream: TextIO | None = None) -> None:
         self.total, self.label, self.unit, self.every_s = total, label, unit, every_s
@@ -62,7 +63,8 @@ class PeriodicLog:
         self._note = text
 
     def close(self) -> None:
-        self._print()
+        if self._last > self._started:  # a run long enough to have been logged: its last line too
+            self._print()
 
     def _print(self) -> None:
         now = time.monotonic()

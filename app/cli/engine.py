@@ -55,7 +55,8 @@ def _field_run(args: argparse.Namespace) -> int:
     bar = None
     try:
         specs, is_list = parse_specs(data)
-        bar = progress_bar(total_steps(specs), sys.stderr.isatty(), "field run", unit="step")
+        # a bar on a terminal; elsewhere (a log) a line every 10 s of a long run
+        bar = progress_bar(total_steps(specs), sys.stderr.isatty(), "field run", unit="step", log_every_s=10.0)
         results = run_specs(specs, bar)
     except SpecError as error:
         raise UsageError(f"{args.spec}: {error}") from None

@@ -56,6 +56,7 @@ def test_field_run_one_spec_and_a_list(tmp_path):
         ({"tau": -1}, "spec.tau"),
         ({"size": "big"}, "spec.size"),
         ({"kernel": {"type": "gauss", "sigma": 0, "amplitude": 8}}, "spec.kernel.sigma"),
+        ({"kernel": {"type": "gauss", "sigma": 1e308, "amplitude": 8}}, "spec.kernel.sigma: must be 100000 or less"),
         ({"kernel": {"type": "donut"}}, "spec.kernel"),
         ({"output": {"type": "sigmoid", "beta": -2}}, "spec.output.beta"),
         ({"stimuli": [{"position": 150, "sigma": 5, "amplitude": 1}]}, "spec.stimuli[0].position"),
