@@ -42,7 +42,7 @@ Finite = Annotated[float, PydanticField(allow_inf_nan=False)]
 Positive = Annotated[float, PydanticField(gt=0, allow_inf_nan=False)]
 # a width in cells: from a point (a thousandth of a cell) to far flatter than the largest field;
 # outside that the Gaussians over- or underflow (a width of 1e308 broke the kernel's cut-off)
-Width = Annotated[float, PydanticField(ge=1e-3, le=10 * MAX_SIZE, allow_inf_nan=False)]
+Width = Annotated[float, PydanticField(ge=0.001, le=100_000, allow_inf_nan=False)]
 
 
 class _Strict(BaseModel):
