@@ -127,6 +127,11 @@ def _chars(char_class: str) -> str:
     return ", ".join(words[:-1]) + f" and {words[-1]}" if len(words) > 1 else "".join(words)
 
 
+def _number(value: Any) -> Any:
+    """A bound as a person writes it: 100000, not 100000.0."""
+    return f"{value:g}" if isinstance(value, float) else value
+
+
 def plain_message(error: Any) -> str:
     """pydantic's message, in words a therapist reads without knowing regular expressions."""
     kind, message = error["type"], error["msg"]
@@ -146,10 +151,10 @@ def plain_message(error: Any) -> str:
         "string_too_short": "must not be empty" if ctx.get("min_length") == 1 else f"must be at least {ctx.get('min_length')} characters",
         "too_long": f"must have at most {ctx.get('max_length')} entries",
         "too_short": "must not be empty" if ctx.get("min_length") == 1 else f"must have at least {ctx.get('min_length')} entries",
-        "greater_than_equal": f"must be {ctx.get('ge')} or more",
-        "less_than_equal": f"must be {ctx.get('le')} or less",
-        "greater_than": f"must be more than {ctx.get('gt')}",
-        "less_than": f"must be less than {ctx.get('lt')}",
+        "greater_than_equal": f"must be {_number(ctx.get('ge'))} or more",
+        "less_than_equal": f"must be {_number(ctx.get('le'))} or less",
+        "greater_than": f"must be more than {_number(ctx.get('gt'))}",
+        "less_than": f"must be less than {_number(ctx.get('lt'))}",
     }
     if kind in words:
         return words[kind]
