@@ -79,14 +79,16 @@ class SweepStore:
     def open(self, spec: SweepSpec, tasks: int, resume: bool) -> None:
         """Start a new sweep in an empty directory, or check that ``resume`` continues this one."""
         self.check(spec, tasks, resume)
+        self.parts.mkdir(parents=True, exist_ok=True)  # a resumed sweep whose parts/ was deleted runs every task again
         if (self.out / SPEC_FILE).exists():
             return
-        self.parts.mkdir(parents=True, exist_ok=True)
         record = {"spec": spec.model_dump(mode="json", by_alias=True), "digest": spec.digest(), "tasks": tasks}
         _write_atomic(self.out / SPEC_FILE, json.dumps(record, indent=1).encode())
 
     def _part_files(self) -> dict[int, Path]:
         """The part files by task index; SweepError naming a file in parts/ that is not one."""
+        if self.parts.is_symlink():
+            raise SweepError(f"--resume: {self.parts} is a symbolic link; a sweep's parts/ must be a folder of its own")
         if not self.parts.exists():
             return {}
         if not self.parts.is_dir():

@@ -211,7 +211,7 @@ def test_a_sweep_refuses_to_overwrite_or_resume_the_wrong_one(tmp_path):
         ({**SMALL, "grid": {"field.tau_s": [0.1, 1000.0]}}, ".grid.field.tau_s[1]: must lie in 0.001..1 s, got 1000.0"),
         # a trial's time limit: the grid had no cap, the top-level one 3600 s
         ({**SMALL, "grid": {"duration_s": [5.0, 1e9]}}, ".grid.duration_s[1]: must lie in 0.001..3600 s, got 1000000000.0"),
-        ({**SMALL, "duration_s": 3601}, ".duration_s: must be 3600.0 or less"),
+        ({**SMALL, "duration_s": 3601}, ".duration_s: must be 3600 or less"),
         ({**SMALL, "duration_s": 0}, ".duration_s: must be 0.001 or more"),
         # integer parameters take whole numbers only: 36.7 ran as 36 and was recorded as 36.7, and
         # 0.5 was refused as "got 0"
@@ -225,10 +225,13 @@ def test_a_sweep_refuses_to_overwrite_or_resume_the_wrong_one(tmp_path):
         # each value fine, a cell not
         ({**SMALL, "grid": {"dt": [0.01, 0.05], "field.tau_s": [0.04, 0.1]}}, ".grid: the cell dt = 0.05, field.tau_s = 0.04: dt: must be smaller than the field's tau"),
         ({**SMALL, "grid": {"cues.nonsense": [1.0]}}, ".grid.cues.nonsense: not a parameter of the model"),
+        # numbers only: "0.1" ran as 0.1, and true was refused as "got 1.0"
+        ({**SMALL, "grid": {"visual_delay_s": ["0.1"]}}, ".grid.visual_delay_s[0]: must be a number (got '0.1')"),
+        ({**SMALL, "grid": {"field.size": [True]}}, ".grid.field.size[0]: must be a number (got True)"),
         ({**SMALL, "grid": {"window_s": {"from": 0.1, "to": 0.5, "steps": 1}}}, ".grid.window_s.steps: must be 2 or more"),
         ({**SMALL, "scenario": {"experiment": "heading"}}, ".scenario.experiment: must be 'obstacle' or 'validation'"),
         ({**SMALL, "scenario": {"experiment": "obstacle", "target_deg": 30}}, ".scenario.target_deg: only the validation layout"),
-        ({**SMALL, "scenario": {"experiment": "validation", "target_deg": 400}}, ".scenario.target_deg: must be 180.0 or less"),
+        ({**SMALL, "scenario": {"experiment": "validation", "target_deg": 400}}, ".scenario.target_deg: must be 180 or less"),
         ({**SMALL, "scenario": {"level": "no-such-level"}}, ".scenario.level: unknown level 'no-such-level'"),
         ({**SMALL, "scenario": {"experiment": "obstacle", "level": "free-play"}}, ".scenario: give exactly one of"),
         # the arm's level ran the e-puck on its table, without a word
@@ -352,6 +355,14 @@ def _record_a_list(out: Path) -> Path:
     return out / "sweep.json"
 
 
+def _parts_a_symlink_loop(out: Path) -> Path:
+    import shutil
+
+    shutil.rmtree(out / "parts")
+    (out / "parts").symlink_to(out / "parts")
+    return out / "parts"
+
+
 @pytest.mark.parametrize(
     "damage, said",
     [
@@ -360,6 +371,7 @@ def _record_a_list(out: Path) -> Path:
         (_no_such_task, "the sweep has 8 tasks, no task 99"),
         (_other_columns, "its columns are not this sweep's"),
         (_record_a_list, "is not a sweep's record (a JSON list, not an object)"),
+        (_parts_a_symlink_loop, "is a symbolic link"),
     ],
 )
 def test_resume_over_a_damaged_directory_says_which_file_in_one_line(finished, tmp_path, damage, said):
@@ -372,10 +384,25 @@ def test_resume_over_a_damaged_directory_says_which_file_in_one_line(finished, t
     shutil.copytree(original, out)
     (out / "trials.parquet").unlink()  # as a killed sweep leaves it
     damaged = damage(out)
-    before = sorted((p.relative_to(out), p.stat().st_mtime_ns) for p in out.rglob("*"))
+    before = sorted((p.relative_to(out), p.lstat().st_mtime_ns) for p in out.rglob("*"))
     result = bindbot("sweep", str(sweep_file), "--out", str(out), "--resume", "--workers", "1")
     lines = result.stderr.strip().splitlines()
     assert result.returncode == 2 and len(lines) == 1, result.stderr
     assert lines[0].startswith("bindbot: error: ") and str(damaged) in lines[0] and said in lines[0], lines
     assert "Traceback" not in result.stderr
-    assert sorted((p.relative_to(out), p.stat().st_mtime_ns) for p in out.rglob("*")) == before
+    assert sorted((p.relative_to(out), p.lstat().st_mtime_ns) for p in out.rglob("*")) == before
+
+
+def test_resume_with_its_parts_deleted_runs_every_task_again(finished, tmp_path):
+    """parts/ deleted (by hand, a disk clean-up): --resume runs every task again and gives the
+    uninterrupted table, instead of a traceback after running them."""
+    import shutil
+
+    sweep_file, original = finished
+    out = tmp_path / "sweep"
+    shutil.copytree(original, out)
+    shutil.rmtree(out / "parts")
+    (out / "trials.parquet").unlink()
+    result = bindbot("sweep", str(sweep_file), "--out", str(out), "--resume", "--workers", "1")
+    assert result.returncode == 0, result.stderr
+    assert pq.read_table(out / "trials.parquet").equals(pq.read_table(original / "trials.parquet"))
