@@ -118,7 +118,7 @@ def run_sweep(
     total_trials = len(spec.cells()) * spec.seeds
     started = time.perf_counter()
     with cluster(scheduler, workers) as (client, where, n_workers):
-        store.open(spec, len(tasks), resume)
+        store.open(spec, len(tasks), resume, checked=True)  # prepare_sweep checked it
         done = store.done()
         todo = [t for t in tasks if t.index not in done]
         client.run(warm_up)  # every worker imports the engine before the clock starts

@@ -76,9 +76,11 @@ class SweepStore:
         elif self.out.exists() and any(self.out.iterdir()):
             raise SweepError(f"--out {self.out}: not empty and holds no sweep")
 
-    def open(self, spec: SweepSpec, tasks: int, resume: bool) -> None:
-        """Start a new sweep in an empty directory, or check that ``resume`` continues this one."""
-        self.check(spec, tasks, resume)
+    def open(self, spec: SweepSpec, tasks: int, resume: bool, *, checked: bool = False) -> None:
+        """Start a new sweep in an empty directory, or continue this one (``resume``); ``checked``:
+        ``check`` has passed already (``prepare_sweep``), so its reads are not done again."""
+        if not checked:
+            self.check(spec, tasks, resume)
         self.parts.mkdir(parents=True, exist_ok=True)  # a resumed sweep whose parts/ was deleted runs every task again
         if (self.out / SPEC_FILE).exists():
             return
