@@ -109,6 +109,13 @@
     });
   }
 
+  // A drag in progress is let go: the piece stays where the frames last put it
+  function dropDrag() {
+    drag = null;
+    if (state.view) state.view.dragging = null;
+    $("bin").classList.remove("over");
+  }
+
   // The connection is lost (the server went away, or the network): say so calmly, and nothing
   // can be pressed until it is back (the socket keeps trying); the next hello brings it back.
   const OFFLINE_TEXT = "Waiting for the game to come back…";
@@ -116,8 +123,7 @@
     if (state.closed || state.transition || state.offline) return;
     state.offline = true;
     main.classList.add("offline");
-    drag = null;
-    if (state.view) state.view.dragging = null;
+    dropDrag();
     if (card.open) card.close();
     showNote(OFFLINE_TEXT);
     say(OFFLINE_TEXT, false);
@@ -141,6 +147,7 @@
   function storeWaits() {
     if (state.storeWait || state.closed || state.offline || state.transition) return;
     state.storeWait = true;
+    dropDrag();  // the piece under the finger goes back: nothing can be placed until the wait is over
     showNote(STORE_TEXT);
     say(STORE_TEXT, false);
     setEnabled(false);
@@ -559,7 +566,7 @@
     state.view.dragging = state.view.inside(x, y) ? { ...(drag.base || pieceItem(drag.kind)), x, y } : null;
     $("bin").classList.toggle("over", overBin(event));
   });
-  window.addEventListener("pointercancel", () => { drag = null; if (state.view) state.view.dragging = null; $("bin").classList.remove("over"); });
+  window.addEventListener("pointercancel", dropDrag);
   window.addEventListener("pointerup", async (event) => {
     if (!drag || event.pointerId !== drag.pointerId) return;
     const d = drag; drag = null; state.view.dragging = null; $("bin").classList.remove("over");

@@ -935,3 +935,39 @@ def test_going_offline_keeps_the_keyboard_somewhere_and_not_open_is_said(server,
         page.goto(f"{server.url}/play/ZZZZZZZZ")
         page.wait_for_selector("#closed-note:visible")
         assert "new code" in page.inner_text("#say")
+
+
+def test_a_drag_under_way_when_the_records_lock_is_let_go_and_places_nothing(tmp_path):
+    """The child is dragging the star when the records become locked for a while: the page waits
+    and lets the drag go (no piece under the finger, nothing follows the mouse), and letting go of
+    the mouse during the wait moves nothing, even once the records are back."""
+    import sqlite3
+
+    db = tmp_path / "dragwait.db"
+    with own_server(tmp_path, "dragwait") as (server, s), child_page() as page:
+        open_play(page, server, s)
+        star = next(i for i in items(page) if i["kind"] == "target")
+        start = client_point(page, star["x"], star["y"])
+        page.mouse.move(*start)
+        page.mouse.down()
+        page.mouse.move(start[0] + 20, start[1] + 20)
+        page.mouse.move(start[0] + 40, start[1] + 40)
+        assert page.evaluate("window.bindbot.view.dragging !== null")
+        holder = sqlite3.connect(db, timeout=5, isolation_level=None)
+        holder.execute("BEGIN EXCLUSIVE")
+        try:
+            page.focus("#arena")
+            page.keyboard.press("ArrowLeft")  # a command that finds the records locked
+            page.wait_for_function("window.bindbot.storeWait === true", timeout=10_000)
+            assert page.evaluate("window.bindbot.view.dragging === null")
+            page.mouse.move(start[0] + 80, start[1] + 60)
+            assert page.evaluate("window.bindbot.view.dragging === null")
+            page.wait_for_timeout(1_500)  # the arrow's command has given up
+            page.mouse.up()
+        finally:
+            holder.execute("COMMIT")
+            holder.close()
+        page.wait_for_function("window.bindbot.storeWait === false", timeout=10_000)
+        page.wait_for_timeout(1_500)
+        now = next(i for i in items(page) if i["kind"] == "target")
+        assert abs(now["x"] - star["x"]) < 0.005 and abs(now["y"] - star["y"]) < 0.005, (star, now)
