@@ -45,6 +45,7 @@ import math
 import secrets
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Coroutine
 
 import numpy as np
@@ -58,6 +59,9 @@ from game.levels import parse_level
 from game.profiles import BUILTIN_NAMES, GAME_FIELD, builtin_profile
 
 REDRAW_HZ = 20
+# A slider sends one tune this long after its last move (as the therapist's page does): a drag
+# is one recorded change, not one per step of the thumb
+TUNE_SETTLE_S = 0.25
 MAX_MESSAGE_BYTES = 1_000_000
 BAR_RADIUS_M = 0.07  # the field's bars stand on a ring this far from the robot's centre
 NONE = "(no live session)"
@@ -155,6 +159,12 @@ class ConsoleView:
         self._item_nodes: list[str] = []
         self._quiet_thread: int | None = None  # the thread moving the GUI itself (see _quiet)
         self._ids: dict[str, int] = {}  # the list's labels (as last sent) -> session ids
+        # the sliders' moves not sent yet (coalesced: flush_tunes), for the session they were made on
+        self._tunes: dict[str, float] = {}
+        self._tunes_for: LiveSession | None = None
+        self._tunes_due = 0.0
+        self._tunes_lock = threading.Lock()
+        self._sending = threading.RLock()  # one command of this console in flight at a time
         self._build_gui()
         client.scene.on_click()(self._on_click)
 
@@ -197,9 +207,9 @@ class ConsoleView:
         # a session chosen in the browser is taken up by the next round (refresh_choices): every
         # switch happens there, on the console's thread
         self.profile.on_update(lambda _: self._command({"profile": self.profile.value}))
-        self.visual.on_update(lambda _: self._command({"tune": {"visual_delay_s": float(self.visual.value)}}))
-        self.proprio.on_update(lambda _: self._command({"tune": {"proprio_delay_s": float(self.proprio.value)}}))
-        self.window.on_update(lambda _: self._command({"tune": {"window_s": float(self.window.value)}}))
+        self.visual.on_update(lambda _: self._moved("visual_delay_s", self.visual))
+        self.proprio.on_update(lambda _: self._moved("proprio_delay_s", self.proprio))
+        self.window.on_update(lambda _: self._moved("window_s", self.window))
         self.ghost.on_update(lambda _: self._set_ghost())
         go.on_click(lambda _: self._command({"go": True}))
         stop.on_click(lambda _: self._command({"stop": True}))
@@ -209,10 +219,50 @@ class ConsoleView:
         """The live sessions this view may see and command: its therapist's own."""
         return [live for live in self.console.live.all() if live.owner == self.owner]
 
+    def _moved(self, key: str, slider: Any) -> None:
+        """A slider moved in the browser: kept, and sent by ``flush_tunes`` once it rests."""
+        if self._quiet() or self.current is None:
+            return
+        with self._tunes_lock:
+            if self._tunes_for is not self.current:
+                self._tunes = {}
+            self._tunes_for = self.current
+            self._tunes[key] = float(slider.value)
+            self._tunes_due = time.monotonic() + TUNE_SETTLE_S
+
+    def tunes_due(self) -> bool:
+        """Whether the sliders' moves have rested long enough to be sent."""
+        with self._tunes_lock:
+            return bool(self._tunes) and time.monotonic() >= self._tunes_due
+
+    def flush_tunes(self, *, now: bool = False) -> None:
+        """Send the sliders' moves as one tune (the values they rest at) once none has moved for
+        TUNE_SETTLE_S, or at once (``now``: a button pressed after them); moves made on a session
+        no longer shown are dropped. The console's thread hands it to its sender when due."""
+        with self._sending:
+            with self._tunes_lock:
+                if not self._tunes or (not now and time.monotonic() < self._tunes_due):
+                    return
+                tunes, live = self._tunes, self._tunes_for
+                self._tunes, self._tunes_for = {}, None
+            if live is self.current:
+                self._send(live, {"tune": tunes})
+
+    def _drop_tunes(self) -> None:
+        with self._tunes_lock:
+            self._tunes, self._tunes_for = {}, None
+
     def _command(self, command: dict) -> None:
         if self._quiet():  # the console moving its own GUI (a session chosen): not a request
             return
-        live = self.current
+        with self._sending:
+            if "profile" in command:
+                self._drop_tunes()  # the profile sets every delay: moves made before it are overtaken
+            else:
+                self.flush_tunes(now=True)  # a delay set just before Go applies before it
+            self._send(self.current, command)
+
+    def _send(self, live: LiveSession | None, command: dict) -> None:
         if live is None or live.closed or live.owner != self.owner:
             return
         try:
@@ -232,6 +282,7 @@ class ConsoleView:
 
     def _select(self, chosen: LiveSession | None) -> None:
         if chosen is not self.current:
+            self._drop_tunes()  # moves made on the session shown before
             if self.sink is not None:
                 self.console.live.remove_sink(self.sink)
             self.sink = self.console.live.sink(chosen) if chosen is not None else None
@@ -712,6 +763,7 @@ class ViserConsole:
         self.views: dict[int, ConsoleView] = {}  # client id -> its unlocked console
         self._views_lock = threading.Lock()
         self._stop = threading.Event()
+        self._tune_sender = ThreadPoolExecutor(max_workers=4, thread_name_prefix="bindbot-tune")
         # what every client starts with (also a locked one): the default arena, nothing of a session
         position, look_at, fov = camera_for(DEFAULT_ARENA)
         camera = self.server.initial_camera
@@ -832,6 +884,8 @@ class ViserConsole:
                 if getattr(view.client, "client_id", None) is not None and view.client.client_id not in connected:
                     continue  # gone: its disconnect callback drops it
                 try:
+                    if view.tunes_due():  # sent beside the drawing: a slow store must not stall it
+                        self._tune_sender.submit(view.flush_tunes)
                     view.refresh_choices()
                     view.draw()
                 except Exception:  # a session ending mid-draw, a client leaving: next round
@@ -840,6 +894,7 @@ class ViserConsole:
     def stop(self) -> None:
         self._stop.set()
         self.thread.join(timeout=5)
+        self._tune_sender.shutdown(wait=False, cancel_futures=True)
         self.server.stop()
 
 

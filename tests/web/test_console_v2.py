@@ -141,3 +141,48 @@ def test_console_opens_on_the_newest_session_keeps_a_choice_and_moves_on_when_it
         view.refresh_choices()
         assert view.current.id == first["id"]
         assert all(not option.startswith(f"#{second['id']} ") for option in view.choose.options)
+
+
+@needs_chromium
+def test_twenty_arrow_presses_on_a_consoles_slider_record_one_change_ending_where_it_rests(database):
+    """The Visual delay slider in a real console, 20 ArrowRight presses 60 ms apart: the session
+    ends at 1.0 s (20 steps of 0.05 s), recorded as one change, not one per press."""
+    with live_server(database, viser_port=free_port(), engine_workers=0) as server, browser_page() as page:
+        client = server.login("ana")
+        session = client.post("/api/sessions", json={"level": "free-play"}).json()
+        console = server.app.state.console
+        open_console(page, session["viser_url"])
+        box = token_box(page)
+        box.fill(session["viser_token"])
+        box.press("Enter")
+        until(lambda: len(console.views) == 1, what="the console unlocked")
+        view = next(iter(console.views.values()))
+        until(lambda: view.current is not None, what="a session shown")
+        slider = page.get_by_role("slider").first
+        slider.wait_for()
+        slider.focus()
+        # the presses are timed in the page (60 ms apart: past viser's 50 ms send throttle, inside
+        # the console's 250 ms settle), not by round trips from here, which a loaded machine stretches
+        gaps = page.evaluate("""async () => {
+            const thumb = document.activeElement, gaps = [];
+            let last = performance.now();
+            for (let k = 0; k < 20; k++) {
+                for (const type of ["keydown", "keyup"])
+                    thumb.dispatchEvent(new KeyboardEvent(type, { key: "ArrowRight", code: "ArrowRight", bubbles: true }));
+                await new Promise((resolve) => setTimeout(resolve, 60));
+                const now = performance.now(); gaps.push(now - last); last = now;
+            }
+            return gaps;
+        }""")
+
+        def visual() -> float:
+            return server.ask(session["id"], "describe")["profile"]["visual_delay_s"]
+
+        until(lambda: visual() == 1.0, what="the delay at where the slider rests")
+        page.wait_for_timeout(1000)  # nothing more comes
+        events = client.get(f"/api/sessions/{session['id']}").json()["events"]
+        changes = [e for e in events if e["type"] == "profile_changed"]
+        # one, and one more for each gap the page itself stretched past the settle
+        allowed = 1 + sum(gap > 250 for gap in gaps)
+        assert 1 <= len(changes) <= allowed, ([c["settings"]["visual_delay_s"] for c in changes], gaps)
+        assert changes[-1]["settings"]["visual_delay_s"] == 1.0 and visual() == 1.0

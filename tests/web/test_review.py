@@ -11,6 +11,7 @@ from fastapi.testclient import TestClient
 from websockets.sync.client import connect
 
 import asyncio
+import time
 import functools
 
 from app.web.live import LiveSessions, Refused
@@ -88,9 +89,57 @@ def test_choosing_a_session_in_the_console_sends_no_tune(database_url):
         assert view.visual.value == 0.5 and view.window.value == 1.0  # the sliders show the session
         events = client.get(f"/api/sessions/{started['id']}").json()["events"]
         assert [e for e in events if e["type"] == "profile_changed"] == []
-        view.window.value = 1.5  # a real change still reaches the session
+        view.window.value = 1.5  # a real change still reaches the session (once it rests)
+        view.flush_tunes(now=True)
         assert ask(client, started["id"], "describe")["profile"]["window_s"] == 1.5
         assert ask(client, started["id"], "describe")["profile"]["visual_delay_s"] == 0.5
+
+
+def test_the_consoles_sliders_send_one_tune_where_they_rest_and_before_a_button(database_url):
+    """A slider dragged through ten values sends one tune, TUNE_SETTLE_S after its last move,
+    with the value it rests at (two sliders moved together: one tune with both). A move just
+    before Go is applied before Go; one overtaken by a profile chosen after it is not sent."""
+    from app.web.viser_console import TUNE_SETTLE_S, ConsoleView
+
+    add_therapist(database_url, "ana")
+    app = create_app(Settings(database_url=database_url, viser_port=free_port(), engine_workers=0))
+    with TestClient(app) as client:
+        assert client.post("/api/login", json={"username": "ana", "password": PASSWORD}).status_code == 200
+        started = client.post("/api/sessions", json={"level": "free-play"}).json()
+        view = ConsoleView(app.state.console, app.state.console.server, "ana")
+        view.refresh_choices()
+
+        def changes() -> list[dict]:
+            events = client.get(f"/api/sessions/{started['id']}").json()["events"]
+            return [e for e in events if e["type"] in ("profile_changed", "started")]
+
+        for k in range(1, 11):
+            view.visual.value = round(0.1 * k, 2)
+        view.window.value = 1.0
+        assert not view.tunes_due() and changes() == []  # still moving
+        view.flush_tunes()  # not yet rested: nothing
+        assert changes() == []
+        time.sleep(TUNE_SETTLE_S + 0.05)
+        assert view.tunes_due()
+        view.flush_tunes()
+        sent = changes()
+        assert len(sent) == 1 and sent[0]["settings"]["visual_delay_s"] == 1.0 and sent[0]["settings"]["window_s"] == 1.0
+        view.flush_tunes(now=True)  # nothing left to send
+        assert len(changes()) == 1
+
+        view.proprio.value = 0.6  # then Go at once: the tune first
+        view._command({"go": True})
+        sent = changes()
+        assert [e["type"] for e in sent[1:]] == ["profile_changed", "started"] and sent[1]["settings"]["proprio_delay_s"] == 0.6
+
+        view.visual.value = 2.5  # overtaken by the profile chosen after it
+        view.profile.value = "proprio-delayed"
+        time.sleep(TUNE_SETTLE_S + 0.05)
+        assert not view.tunes_due()
+        view.flush_tunes(now=True)
+        assert ask(client, started["id"], "describe")["profile"]["name"] == "proprio-delayed"
+        assert ask(client, started["id"], "describe")["profile"]["visual_delay_s"] != 2.5
+        assert len(changes()) == 4
 
 
 # ------------------------------------------------------------------ 2. deleting a child that plays
