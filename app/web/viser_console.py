@@ -62,6 +62,8 @@ REDRAW_HZ = 20
 # A slider sends one tune this long after its last move (as the therapist's page does): a drag
 # is one recorded change, not one per step of the thumb
 TUNE_SETTLE_S = 0.25
+# a slider moved this recently is in use: a change made elsewhere does not move it under the hand
+IN_USE_S = 1.0
 MAX_MESSAGE_BYTES = 1_000_000
 BAR_RADIUS_M = 0.07  # the field's bars stand on a ring this far from the robot's centre
 NONE = "(no live session)"
@@ -163,6 +165,7 @@ class ConsoleView:
         self._tunes: dict[str, float] = {}
         self._tunes_for: LiveSession | None = None
         self._tunes_due = 0.0
+        self._moved_at = -math.inf
         self._tunes_lock = threading.Lock()
         self._sending = threading.RLock()  # one command of this console in flight at a time
         self._build_gui()
@@ -228,7 +231,8 @@ class ConsoleView:
                 self._tunes = {}
             self._tunes_for = self.current
             self._tunes[key] = float(slider.value)
-            self._tunes_due = time.monotonic() + TUNE_SETTLE_S
+            self._moved_at = time.monotonic()
+            self._tunes_due = self._moved_at + TUNE_SETTLE_S
 
     def tunes_due(self) -> bool:
         """Whether the sliders' moves have rested long enough to be sent."""
@@ -298,17 +302,35 @@ class ConsoleView:
         self.level = parse_level(described["level"], "level")
         self.angles = np.asarray(described["field_angles_deg"], dtype=float)
         self.arm = described.get("arm") if described.get("body") == "arm" else None  # None: the e-puck
-        profile = described["profile"]
+        self._show_profile(described["profile"], described.get("ghost") or "(none)")
+
+    def _show_profile(self, profile: dict, ghost_name: str | None = None) -> None:
+        """Put the session's profile (and ghost) into the GUI without sending anything back;
+        only the controls that differ are set (each set is a message to the browser)."""
         self._quiet_thread = threading.get_ident()  # viser calls on_update for assigned values too
         try:
-            self.visual.value, self.proprio.value, self.window.value = profile["visual_delay_s"], profile["proprio_delay_s"], profile["window_s"]
-            if profile["name"] in BUILTIN_NAMES:
+            for slider, key in ((self.visual, "visual_delay_s"), (self.proprio, "proprio_delay_s"), (self.window, "window_s")):
+                if abs(float(slider.value) - float(profile[key])) > 1e-9:
+                    slider.value = profile[key]
+            if profile["name"] in BUILTIN_NAMES and self.profile.value != profile["name"]:
                 self.profile.value = profile["name"]
-            ghost_name = described.get("ghost") or "(none)"
-            if ghost_name in self.ghost.options:
+            if ghost_name is not None and ghost_name in self.ghost.options and self.ghost.value != ghost_name:
                 self.ghost.value = ghost_name
         finally:
             self._quiet_thread = None
+
+    def _follow_profile(self) -> None:
+        """The sliders follow the shown session's profile as it changes elsewhere (the
+        therapist's page, another console), unless they are in use here: a tune waiting, or a
+        move in the last IN_USE_S."""
+        live = self.current
+        profile = (live.described or {}).get("profile") if live is not None else None
+        if not profile:
+            return
+        with self._tunes_lock:
+            if self._tunes or time.monotonic() - self._moved_at < IN_USE_S:
+                return
+        self._show_profile(profile)
 
     def _on_click(self, event) -> None:
         # where the click's ray meets the floor (z = 0) is where the target goes
@@ -351,6 +373,8 @@ class ConsoleView:
             self.choose.value = value
         if chosen is not self.current or chosen is None:
             self._select(chosen)
+        else:
+            self._follow_profile()
 
     def _label(self, live: LiveSession) -> str:
         """The list's line for a session: its id, child, level, state and profile (the shown

@@ -140,6 +140,37 @@ def test_the_consoles_sliders_send_one_tune_where_they_rest_and_before_a_button(
         assert ask(client, started["id"], "describe")["profile"]["name"] == "proprio-delayed"
         assert ask(client, started["id"], "describe")["profile"]["visual_delay_s"] != 2.5
         assert len(changes()) == 4
+        time.sleep(1.0)  # (IN_USE_S after the move) the sliders show the profile chosen
+        view.refresh_choices()
+        chosen = builtin_profile("proprio-delayed")
+        assert (view.visual.value, view.proprio.value) == (chosen.visual_delay_s, chosen.proprio_delay_s)
+
+
+def test_the_consoles_sliders_follow_a_change_made_elsewhere_unless_in_use(database_url):
+    from app.web.viser_console import IN_USE_S, ConsoleView
+
+    add_therapist(database_url, "ana")
+    app = create_app(Settings(database_url=database_url, viser_port=free_port(), engine_workers=0))
+    with TestClient(app) as client:
+        assert client.post("/api/login", json={"username": "ana", "password": PASSWORD}).status_code == 200
+        started = client.post("/api/sessions", json={"level": "free-play"}).json()
+        view = ConsoleView(app.state.console, app.state.console.server, "ana")
+        view.refresh_choices()
+        tune = lambda **values: client.post(f"/api/sessions/{started['id']}/commands", json={"tune": values})
+        assert tune(visual_delay_s=1.5).status_code == 200  # the therapist's page
+        view.refresh_choices()
+        assert view.visual.value == 1.5
+        events = client.get(f"/api/sessions/{started['id']}").json()["events"]
+        assert len([e for e in events if e["type"] == "profile_changed"]) == 1  # following sends nothing back
+        view.window.value = 2.0  # in use here: a change from elsewhere does not move it under the hand
+        assert tune(visual_delay_s=0.5).status_code == 200
+        view.refresh_choices()
+        assert view.visual.value == 1.5 and view.window.value == 2.0
+        time.sleep(IN_USE_S + 0.05)
+        view.flush_tunes()
+        view.refresh_choices()
+        assert view.visual.value == 0.5 and view.window.value == 2.0
+        assert ask(client, started["id"], "describe")["profile"]["window_s"] == 2.0
 
 
 # ------------------------------------------------------------------ 2. deleting a child that plays
