@@ -40,6 +40,19 @@ def token_box(page):
     return page.get_by_role("textbox")  # the locked screen's one text box (a multi-line one)
 
 
+def unlock(page, console, session: dict) -> ConsoleView:
+    """Open ``session``'s console in ``page``, enter its token; the unlocked view, once it
+    shows a session (the console's next round)."""
+    open_console(page, session["viser_url"])
+    box = token_box(page)
+    box.fill(session["viser_token"])
+    box.press("Enter")
+    until(lambda: len(console.views) == 1, what="the console unlocked")
+    view = next(iter(console.views.values()))
+    until(lambda: view.current is not None, what="a session shown")
+    return view
+
+
 @needs_chromium
 def test_enter_in_the_token_box_unlocks_and_a_wrong_token_counts_as_a_try(database):
     with live_server(database, viser_port=free_port(), engine_workers=0) as server, browser_page() as page:
@@ -78,13 +91,7 @@ def test_console_opens_on_the_session_watched_on_the_therapists_page_and_lists_s
         # the therapist's page watches the oldest one: its owner socket
         with connect(f"{server.ws_url}/ws/sessions/{watched['id']}", additional_headers={"Cookie": cookie}) as owner:
             owner.recv(timeout=10)
-            open_console(page, watched["viser_url"])
-            box = token_box(page)
-            box.fill(watched["viser_token"])
-            box.press("Enter")
-            until(lambda: len(console.views) == 1, what="the console unlocked")
-            view = next(iter(console.views.values()))
-            until(lambda: view.current is not None, what="a session shown")  # (the console's next round)
+            view = unlock(page, console, watched)
             assert view.current.id == watched["id"]
             shown = page.get_by_label("Live session")
             until(lambda: shown.input_value().startswith(f"#{watched['id']} "), what="the watched session shown")
@@ -150,14 +157,7 @@ def test_twenty_arrow_presses_on_a_consoles_slider_record_one_change_ending_wher
     with live_server(database, viser_port=free_port(), engine_workers=0) as server, browser_page() as page:
         client = server.login("ana")
         session = client.post("/api/sessions", json={"level": "free-play"}).json()
-        console = server.app.state.console
-        open_console(page, session["viser_url"])
-        box = token_box(page)
-        box.fill(session["viser_token"])
-        box.press("Enter")
-        until(lambda: len(console.views) == 1, what="the console unlocked")
-        view = next(iter(console.views.values()))
-        until(lambda: view.current is not None, what="a session shown")
+        view = unlock(page, server.app.state.console, session)
         slider = page.get_by_role("slider").first
         slider.wait_for()
         slider.focus()

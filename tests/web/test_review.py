@@ -12,6 +12,8 @@ from websockets.sync.client import connect
 
 import asyncio
 import time
+from contextlib import contextmanager
+from typing import Any, Iterator
 import functools
 
 from app.web.live import LiveSessions, Refused
@@ -95,11 +97,11 @@ def test_choosing_a_session_in_the_console_sends_no_tune(database_url):
         assert ask(client, started["id"], "describe")["profile"]["visual_delay_s"] == 0.5
 
 
-def test_the_consoles_sliders_send_one_tune_where_they_rest_and_before_a_button(database_url):
-    """A slider dragged through ten values sends one tune, TUNE_SETTLE_S after its last move,
-    with the value it rests at (two sliders moved together: one tune with both). A move just
-    before Go is applied before Go; one overtaken by a profile chosen after it is not sent."""
-    from app.web.viser_console import TUNE_SETTLE_S, ConsoleView
+@contextmanager
+def console_on_a_session(database_url: str) -> Iterator[tuple[TestClient, dict, Any]]:
+    """(a logged-in client, a free-play session it started, a console view showing it); the
+    server stands in for the view's browser client."""
+    from app.web.viser_console import ConsoleView
 
     add_therapist(database_url, "ana")
     app = create_app(Settings(database_url=database_url, viser_port=free_port(), engine_workers=0))
@@ -108,6 +110,16 @@ def test_the_consoles_sliders_send_one_tune_where_they_rest_and_before_a_button(
         started = client.post("/api/sessions", json={"level": "free-play"}).json()
         view = ConsoleView(app.state.console, app.state.console.server, "ana")
         view.refresh_choices()
+        yield client, started, view
+
+
+def test_the_consoles_sliders_send_one_tune_where_they_rest_and_before_a_button(database_url):
+    """A slider dragged through ten values sends one tune, TUNE_SETTLE_S after its last move,
+    with the value it rests at (two sliders moved together: one tune with both). A move just
+    before Go is applied before Go; one overtaken by a profile chosen after it is not sent."""
+    from app.web.viser_console import TUNE_SETTLE_S
+
+    with console_on_a_session(database_url) as (client, started, view):
 
         def changes() -> list[dict]:
             events = client.get(f"/api/sessions/{started['id']}").json()["events"]
@@ -147,15 +159,9 @@ def test_the_consoles_sliders_send_one_tune_where_they_rest_and_before_a_button(
 
 
 def test_the_consoles_sliders_follow_a_change_made_elsewhere_unless_in_use(database_url):
-    from app.web.viser_console import IN_USE_S, ConsoleView
+    from app.web.viser_console import IN_USE_S
 
-    add_therapist(database_url, "ana")
-    app = create_app(Settings(database_url=database_url, viser_port=free_port(), engine_workers=0))
-    with TestClient(app) as client:
-        assert client.post("/api/login", json={"username": "ana", "password": PASSWORD}).status_code == 200
-        started = client.post("/api/sessions", json={"level": "free-play"}).json()
-        view = ConsoleView(app.state.console, app.state.console.server, "ana")
-        view.refresh_choices()
+    with console_on_a_session(database_url) as (client, started, view):
         tune = lambda **values: client.post(f"/api/sessions/{started['id']}/commands", json={"tune": values})
         assert tune(visual_delay_s=1.5).status_code == 200  # the therapist's page
         view.refresh_choices()
