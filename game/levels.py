@@ -27,6 +27,7 @@ from pydantic import ConfigDict, Field, model_validator
 from engine.arm.geometry import START_DEG as ARM_START_DEG
 from engine.arm.geometry import ArmGeometry, arm_gaps
 from engine.arm.reach_field import ReachSpace
+from engine.arm.table import MIN_CLEARANCE_M as GRASP_CLEARANCE_M
 from engine.arm.table import TABLE_X, TABLE_Y
 from engine.robot import EPuckParams
 from engine.scene import Box, Circle, Scene, Start, Target
@@ -141,8 +142,18 @@ class Level(Strict):
             if not (tx0 <= a.xmin and a.xmax <= tx1 and ty0 <= a.ymin and a.ymax <= ty1):
                 raise ValueError(f"arena: an arm's arena must lie on the table, x {tx0:g}..{tx1:g}, y {ty0:g}..{ty1:g} m")
             x, y, heading = arm_start_pose()
-            if math.hypot(self.start.x - x, self.start.y - y) > 1e-3:
-                raise ValueError(f"start: an arm starts with its palm at ({x:g}, {y:g}) (its start posture); leave start out")
+            turned = abs((self.start.heading_deg - heading + 180.0) % 360.0 - 180.0)
+            if math.hypot(self.start.x - x, self.start.y - y) > 1e-3 or turned > 0.01:
+                raise ValueError(
+                    f"start: an arm starts with its palm at ({x:g}, {y:g}), its forearm at {heading:g} degrees (its start posture); leave start out"
+                )
+            geometry = ArmGeometry()
+            q1, q2 = (math.radians(v) for v in ARM_START_DEG)
+            for part, (px, py) in (("shoulder", (0.0, 0.0)), ("elbow", geometry.elbow(q1)), ("palm", geometry.hand(q1, q2))):
+                if not (a.xmin <= px <= a.xmax and a.ymin <= py <= a.ymax):
+                    raise ValueError(
+                        f"arena: the arm's {part} at its start ({px:.3g}, {py:.3g}) must lie on it ({a.describe()}): the table is seen with the arm on it"
+                    )
         Layout(self)  # raises ValueError naming the item
         if self.star_time_s is not None and self.star_time_s > self.time_limit_s:
             raise ValueError(
@@ -209,7 +220,7 @@ def arm_start_pose() -> tuple[float, float, float]:
 
 def _check_off_the_arm(item: AnyItem, palm: tuple[float, float] | None) -> None:
     """An arm level's rules: nothing on the arm (at its start, or where it is now), and a toy
-    within the arm's reach (so that the child's toy is one the hand can grasp)."""
+    the palm can be put on (so that the child's toy is one the hand can grasp)."""
     geometry = ArmGeometry()
     postures = [("at its start", tuple(math.radians(v) for v in ARM_START_DEG))]
     if palm is not None:  # the elbow follows the palm: one posture per palm
@@ -219,14 +230,37 @@ def _check_off_the_arm(item: AnyItem, palm: tuple[float, float] | None) -> None:
             if gap < CLEARANCE_M:
                 raise LayoutError(f"{describe_item(item)} is on the arm's {part} {when}; keep it {CLEARANCE_M:g} m clear of the arm")
     if item.kind == "target":
-        near, far = ArmGeometry().distance_range()
+        near, far = geometry.distance_range()
         distance, azimuth = math.hypot(item.x, item.y), math.degrees(math.atan2(item.y, item.x))
-        field = ReachSpace()  # the reach field's span of azimuths: a toy outside it is never a goal
-        first, last = field.azimuths_deg()[[0, -1]]
-        if not (near <= distance <= far and first <= azimuth <= last):
+        first, last = ReachSpace().azimuths_deg()[[0, -1]]  # a toy outside the reach field is never a goal
+        where = f"{describe_item(item)} is out of the arm's reach"
+        if not near <= distance <= far:
+            raise LayoutError(f"{where}: {distance:.2f} m from the shoulder (0, 0); put it {near:.2f}..{far:.2f} m from it")
+        if not first <= azimuth <= last:
             raise LayoutError(
-                f"{describe_item(item)} is out of the arm's reach; put it {near:.2f}..{far:.2f} m from the shoulder (0, 0), in front of it"
+                f"{where}: {azimuth:.0f} degrees round the shoulder (0, 0), 90 straight ahead; put it within {first:g}..{last:g} degrees"
             )
+        gap = geometry.reach_gap(item.x, item.y)
+        if gap > 1e-3:
+            low, high = geometry.shoulder_deg
+            raise LayoutError(
+                f"{where}: the shoulder turns {low:g}..{high:g} degrees, so the palm gets no nearer than {gap * 100:.1f} cm; put it more in front of the shoulder"
+            )
+
+
+def _check_grasp_room(item: AnyItem, other: AnyItem, other_id: int) -> None:
+    """An arm level's toy and an obstacle (either of them ``item``): the arm grasping the toy
+    keeps GRASP_CLEARANCE_M off the obstacle (the experiments' layouts' rule), else the hand
+    could never close on it."""
+    toy, obstacle = (item, other) if item.kind == "target" else (other, item)
+    geometry = ArmGeometry()
+    part, gap = min(arm_gaps(geometry, geometry.inverse(toy.x, toy.y), lambda x, y: distance_to(obstacle, x, y)), key=lambda pg: pg[1])
+    if gap < GRASP_CLEARANCE_M:
+        near = "would touch it" if gap <= 0 else f"would be {gap * 100:.1f} cm from it"
+        raise LayoutError(
+            f"{describe_item(item)} is too near item {other_id} ({other.kind}): the arm's {part} grasping the toy {near}; "
+            f"keep {GRASP_CLEARANCE_M * 100:g} cm between the arm grasping a toy and a block or cup"
+        )
 
 
 class Layout:
@@ -302,6 +336,10 @@ class Layout:
                     raise LayoutError(
                         f"{describe_item(item)} would cover target {i}; {self._who} could never reach it"
                     )
+        if self.body == "arm":
+            for i, other in others:
+                if (item.kind == "target") != (other.kind == "target"):
+                    _check_grasp_room(item, other, i)
         targets, obstacles = self.counts()
         if replacing is None:
             if item.kind == "target" and targets >= MAX_TARGETS:

@@ -5,7 +5,10 @@ from __future__ import annotations
 from typing import Any
 
 
-ENDED_STATES = ("finished", "abandoned")  # a session that ended (not still running, not cut off)
+# a session record's states (game/store/models.py): running, then finished or abandoned (it
+# ended), or interrupted (cut off: the process recording it died)
+SESSION_STATES = ("running", "finished", "abandoned", "interrupted")
+ENDED_STATES = ("finished", "abandoned")
 
 
 def child_progress(child: dict[str, Any], sessions: list[dict[str, Any]]) -> dict[str, Any]:

@@ -17,7 +17,11 @@ def register(commands: argparse._SubParsersAction) -> None:
     parser = commands.add_parser(
         "experiment",
         help="reproduce one of the paper's experiments (or all) as JSON and PNG",
-        description="Writes DIR/NAME.json and DIR/NAME.png; 'all' runs every experiment and writes DIR/report.md.",
+        description=(
+            "Writes DIR/NAME.json and DIR/NAME.png; 'all' runs every experiment and writes DIR/report.md "
+            "and DIR/report.json; 'ablation' takes parts of the model away; 'robustness' and 'seeds' run "
+            "the findings over a neighbourhood of parameters or over --count seeds on Dask."
+        ),
     )
     names = (*CHOICES, "all", "robustness", "seeds")
     parser.add_argument("name", choices=names, metavar="NAME", help=" | ".join(names))

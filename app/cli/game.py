@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 from app.cli.input import UsageError, add_database_option, print_json, print_table, read_json
 from app.cli.output import check_out_file, staged, write_file
+from game.progress import SESSION_STATES
 
 if TYPE_CHECKING:  # imported where used: each command loads only what it needs
     from game.profiles import Profile
@@ -81,7 +82,7 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     listing = session_commands.add_parser("list", help="list sessions")
     listing.add_argument("--child", metavar="CODE")
-    listing.add_argument("--state", choices=("running", "finished", "interrupted"))
+    listing.add_argument("--state", choices=SESSION_STATES)
     listing.add_argument("--limit", type=_count, metavar="N", help="only the N newest")
     listing.add_argument("--json", action="store_true", help="print one JSON list")
     add_database_option(listing)

@@ -91,6 +91,13 @@ class ArmGeometry:
         far = math.sqrt(l1 * l1 + l2 * l2 + 2 * l1 * l2 * math.cos(straight))
         return (near, far)
 
+    def reach_gap(self, x: float, y: float) -> float:
+        """How far (m) from (x, y) the palm stays at best within the joint limits: 0 for a point
+        the palm can be put on; more where the elbow's or the shoulder's range stops it (in
+        front of the shoulder to its right, the shoulder's -20 degrees)."""
+        hx, hy = self.hand(*self.inverse(x, y))
+        return math.hypot(hx - x, hy - y)
+
     def inverse(self, x: float, y: float) -> tuple[float, float]:
         """Joint angles (rad) that put the palm at (x, y), the elbow flexed towards the midline,
         within the joint limits (an unreachable point: the nearest reachable one on its ray)."""
@@ -115,13 +122,17 @@ def polar_axes(x: float, y: float) -> np.ndarray:
     return np.array([[-math.sin(a), math.cos(a)], [math.cos(a), math.sin(a)]])
 
 
+def arm_parts(geometry: ArmGeometry, posture: tuple[float, float]) -> tuple[tuple[str, tuple[float, float], tuple[float, float], float], ...]:
+    """The arm's parts in ``posture`` as capsules: (name, one end, the other end, radius)."""
+    elbow, palm = geometry.elbow(posture[0]), geometry.hand(*posture)
+    return (("upper arm", (0.0, 0.0), elbow, UPPER_RADIUS_M), ("forearm", elbow, palm, FOREARM_RADIUS_M), ("hand", palm, palm, HAND_RADIUS_M))
+
+
 def arm_gaps(geometry: ArmGeometry, posture: tuple[float, float], distance_to: Callable[[float, float], float]) -> list[tuple[str, float]]:
     """For each part of the arm in ``posture`` (upper arm, forearm, hand, as capsules of this
     module's radii), the smallest gap between its surface and a thing whose distance from a
     point is ``distance_to(x, y)`` (<= 0 inside it), sampled at 41 points along the part."""
-    elbow, palm = geometry.elbow(posture[0]), geometry.hand(*posture)
-    parts = (("upper arm", (0.0, 0.0), elbow, UPPER_RADIUS_M), ("forearm", elbow, palm, FOREARM_RADIUS_M), ("hand", palm, palm, HAND_RADIUS_M))
     return [
         (name, min(distance_to(a[0] + (b[0] - a[0]) * k / 40, a[1] + (b[1] - a[1]) * k / 40) for k in range(41)) - radius)
-        for name, a, b, radius in parts
+        for name, a, b, radius in arm_parts(geometry, posture)
     ]

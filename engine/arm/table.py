@@ -63,6 +63,10 @@ class TableLayout:
         r = math.hypot(self.cup.x, self.cup.y)
         if not near <= r <= far:
             raise ValueError(f"cup: at {r:.2f} m from the shoulder, out of the arm's reach ({near:.2f}..{far:.2f} m)")
+        gap = self.geometry.reach_gap(self.cup.x, self.cup.y)
+        if gap > 1e-3:  # in front of the shoulder to its right: past the shoulder's range
+            low, high = self.geometry.shoulder_deg
+            raise ValueError(f"cup: out of the arm's reach: the shoulder turns {low:g}..{high:g} degrees, so the palm gets no nearer than {gap * 100:.1f} cm")
         grasp = self.geometry.inverse(self.cup.x, self.cup.y)
         start = tuple(math.radians(v) for v in self.start_deg)
         for i, block in enumerate(self.blocks):

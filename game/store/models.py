@@ -115,8 +115,8 @@ class PlaySessionRecord(Base):
     plan_id: Mapped[str | None] = mapped_column(String(36), default=None)
     plan_step: Mapped[int | None] = mapped_column(Integer, default=None)
     plan: Mapped[list[dict[str, Any]] | None] = mapped_column(JSON, default=None)
-    # running -> finished, abandoned (nobody played for the idle time), or interrupted when the
-    # process recording it died
+    # one of game.progress.SESSION_STATES: running -> finished, abandoned (nobody played for the idle time), or
+    # interrupted when the process recording it died
     state: Mapped[str] = mapped_column(String(16), default="running")
     outcome: Mapped[str | None] = mapped_column(String(16), default=None)
     stars: Mapped[int | None] = mapped_column(Integer, default=None)

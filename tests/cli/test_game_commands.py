@@ -285,3 +285,23 @@ def test_serve_with_an_unusable_database_is_one_line_before_any_banner(tmp_path)
     result = bindbot("serve", "--port", "0", "--viser-port", "0", "--database", "nosuch://x", url="sqlite://")
     assert result.returncode == 1 and result.stdout == "", result.stdout
     assert result.stderr.strip().splitlines() == ["bindbot: error: cannot open the database nosuch://x: Can't load plugin: sqlalchemy.dialects:nosuch"]
+
+
+def test_sessions_list_selects_each_state_abandoned_included(database_url, capsys, monkeypatch):
+    """A live session nobody played ends as abandoned (docs/web.md); the list can select it."""
+    from game.levels import builtin_level
+    from game.profiles import BUILTIN_PROFILES
+    from game.session import PlaySession
+    from game.store import Store
+
+    store = Store(database_url)
+    level, profile = builtin_level("reach-the-star"), BUILTIN_PROFILES["typical"]
+    ids = {}
+    for why in ("ended", "abandoned"):
+        recorder = store.start_session(level, profile, 1)
+        PlaySession(level, profile, 1, recorder=recorder).close(why)
+        ids[why] = recorder.session_id
+    monkeypatch.setenv("BINDBOT_DATABASE_URL", database_url)
+    for state, wanted in (("abandoned", [ids["abandoned"]]), ("finished", [ids["ended"]]), ("interrupted", [])):
+        code, text, _ = cli(capsys, "sessions", "list", "--state", state, "--json")
+        assert code == 0 and [row["id"] for row in json.loads(text)] == wanted, (state, text)

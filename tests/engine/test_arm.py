@@ -78,6 +78,8 @@ def test_the_body_grasps_when_the_palm_stops_at_the_cup_and_reset_keeps_the_rng(
 def test_bad_layouts_are_refused_with_a_clear_error():
     with pytest.raises(ValueError, match="out of the arm's reach"):
         TableLayout.from_json({"cup": {"x": 0.0, "y": 0.69}})
+    with pytest.raises(ValueError, match="shoulder turns -20..160 degrees, so the palm gets no nearer than 13.2 cm"):
+        TableLayout.from_json({"cup": {"x": 0.3, "y": 0.1}})  # within the distances, past the shoulder's range
     with pytest.raises(ValueError, match="off the table"):
         TableLayout.from_json({"cup": {"x": 0.0, "y": 0.5}, "blocks": [{"x": 3, "y": 0.1}]})
     with pytest.raises(ValueError, match="colour is not a known field"):

@@ -126,13 +126,23 @@ def test_bindbot_play_runs_the_grasp_script_headless_and_replays_it(tmp_path, da
 
 
 def test_pieces_keep_off_the_arm_and_toys_within_its_reach():
-    """The server's rules (the child's page keeps the same ones): nothing on the arm, at its start
-    or where it is now, and no toy the hand cannot reach; the errors name what is wrong."""
+    """The server's rules (the child's page keeps off the arm too, and lets the server refuse the
+    rest): nothing on the arm, at its start or where it is now, no toy the palm cannot be put on
+    within the joints' ranges, and room for the hand to grasp; the errors name what is wrong."""
     session = PlaySession(builtin_level("grasp-the-toy"), BUILTIN_PROFILES["typical"], seed=1)
     refused = {
         "upper arm at its start": {"kind": "circle", "x": 0.2, "y": -0.03},
         "forearm at its start": {"kind": "box", "x": 0.2, "y": 0.06},
-        "out of the arm's reach": {"kind": "target", "x": 0.55, "y": 0.65},
+        "0.85 m from the shoulder (0, 0); put it 0.20..0.65 m from it": {"kind": "target", "x": 0.55, "y": 0.65},
+        "175 degrees round the shoulder (0, 0), 90 straight ahead; put it within 10..170 degrees": {"kind": "target", "x": -0.5, "y": 0.044},
+        # in front of the shoulder to its right the shoulder's -20 degrees stops the arm (an
+        # outside review played it: the arm pushed at its limit until the time ran out)
+        "the shoulder turns -20..160 degrees, so the palm gets no nearer than 13.2 cm": {"kind": "target", "x": 0.3, "y": 0.1},
+        # a block against the toy (item 1, at (-0.05, 0.57)): the hand could never close on it
+        "too near item 1 (target): the arm's hand grasping the toy would touch it": {"kind": "box", "x": -0.05, "y": 0.605},
+        "too near item 1 (target): the arm's hand grasping the toy would be 1.0 cm from it": {"kind": "box", "x": -0.05, "y": 0.65},
+        # and a toy against the cup (item 2, at (0.3, 0.45))
+        "too near item 2 (circle): the arm's forearm grasping the toy would touch it": {"kind": "target", "x": 0.3, "y": 0.52},
     }
     for words, item in refused.items():
         (event,) = session.apply({"place": item})
@@ -152,5 +162,11 @@ def test_an_arm_level_lies_on_the_table_and_starts_from_the_arms_posture():
         parse_level({**level, "arena": {"xmin": -2, "ymin": -0.1, "xmax": 2, "ymax": 2}})
     with pytest.raises(GameError, match="start: an arm starts with its palm at"):
         parse_level({**level, "start": {"x": 0.0, "y": 0.0}})
+    palm = level["start"]
+    with pytest.raises(GameError, match=r"start: .* its forearm at 135 degrees .*; leave start out"):
+        parse_level({**level, "start": {**palm, "heading_deg": 0.0}})  # the palm's place, a heading the arm has not
+    # the table is seen with the arm on it: an arena without the shoulder showed a forearm from nowhere
+    with pytest.raises(GameError, match=r"arena: the arm's shoulder at its start \(0, 0\) must lie on it"):
+        parse_level({**level, "arena": {"xmin": -0.2, "ymin": 0.1, "xmax": 0.15, "ymax": 0.7}, "items": []})
     without = {key: value for key, value in level.items() if key != "start"}
     assert parse_level(without).start == builtin_level("grasp-the-toy").start  # the palm's start
