@@ -28,6 +28,9 @@ from engine.stats import bootstrap
 NAME = "reach-integration"
 DEFAULT_TRIALS = 200  # localisations per condition
 MIN_TRIALS = 2  # a standard deviation needs two localisations per condition
+# Fewer localisations than this give no interval (so no "reproduced"): resampled, two points
+# are one value or none, and a few give a percentile interval of an SD that means nothing
+MIN_INTERVAL_N = 10
 TARGET = REFERENCE_POINT  # (m) in front of the body's midline, 0.36 m from the shoulder
 PRISM_SHIFT_M = 0.02  # within the two inputs' overlap, where van Beers' model weighs (a choice)
 SENSES = {"vision": ("vision",), "proprio": ("proprio",), "both": ("vision", "proprio")}
@@ -117,6 +120,12 @@ def _log_ratio(a: float, b: float) -> float:
     return math.log(a / b) if a > 0 and b > 0 else math.nan
 
 
+def _interval(estimate: tuple[float, float, float], n: int) -> tuple[float, float, float]:
+    """A bootstrap's (value, low, high), with no interval (NaN ends) below MIN_INTERVAL_N."""
+    value, low, high = estimate
+    return (value, low, high) if n >= MIN_INTERVAL_N else (value, math.nan, math.nan)
+
+
 def findings(data: dict) -> list[Finding]:
     c = {name: (np.asarray(v["per_trial"]["x_cm"]), np.asarray(v["per_trial"]["y_cm"])) for name, v in data["conditions"].items()}
     n = len(c["both"][0])
@@ -125,7 +134,7 @@ def findings(data: dict) -> list[Finding]:
         better = min(("vision", "proprio"), key=lambda s: _sd(axis)(*c[s]))
         stat = Statistic(
             f"SD in {word}, both - {better} (the better sense) (cm)",
-            *bootstrap(lambda bx, by, sx, sy: _sd(axis)(bx, by) - _sd(axis)(sx, sy), [*c["both"], *c[better]], seed=axis),
+            *_interval(bootstrap(lambda bx, by, sx, sy: _sd(axis)(bx, by) - _sd(axis)(sx, sy), [*c["both"], *c[better]], seed=axis), n),
             n=n,
         )
         out.append(
@@ -138,7 +147,7 @@ def findings(data: dict) -> list[Finding]:
         other = 1 - long_axis
         stat = Statistic(
             f"log(SD {word} / SD across) for {sense}",
-            *bootstrap(lambda x, y: _log_ratio(_sd(long_axis)(x, y), _sd(other)(x, y)), list(c[sense]), seed=10 + long_axis),
+            *_interval(bootstrap(lambda x, y: _log_ratio(_sd(long_axis)(x, y), _sd(other)(x, y)), list(c[sense]), seed=10 + long_axis), n),
             n=n,
         )
         out.append(
@@ -156,7 +165,7 @@ def findings(data: dict) -> list[Finding]:
             v, q, b = (np.array([np.nanmean(vx), np.nanmean(vy)]), np.array([np.nanmean(px), np.nanmean(py)]), np.array([np.nanmean(bx), np.nanmean(by)]))
             return sign * offset_from_line(v, q, b)
 
-        stat = Statistic(f"offset of the both-mean from the vision-proprio line, towards the predicted side (cm), prism {side}", *bootstrap(signed, arrays, seed=20), n=len(arrays[0]))
+        stat = Statistic(f"offset of the both-mean from the vision-proprio line, towards the predicted side (cm), prism {side}", *_interval(bootstrap(signed, arrays, seed=20), len(arrays[0])), n=len(arrays[0]))
         out.append(
             Finding(f"{NAME}.prism-{side}-off-line", NAME, f"with the prism shifting vision to the {side}, the both-mean lies off the line, on the predicted side",
                     Q_OFF_LINE, "95 % bootstrap interval of the signed offset above 0",

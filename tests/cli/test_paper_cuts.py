@@ -5,6 +5,7 @@ stdin, an --out that cannot be made (before anything is recorded), a closed pipe
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import socket
@@ -134,3 +135,17 @@ def test_too_few_trials_for_a_standard_deviation_is_one_line_before_anything_run
 
     with pytest.raises(ValueError, match="at least 2"):
         reach_integration.run(trials=1)
+
+
+def test_too_few_localisations_for_an_interval_reproduce_nothing():
+    """`--trials 2` runs (the smallest a standard deviation allows), but a bootstrap of two
+    localisations is one value or none: an outside review saw a "95 % CI" of zero width and the
+    ellipse findings "reproduced" on 7 of 8 seeds. Below MIN_INTERVAL_N there is no interval, so no
+    finding is reproduced; from it on, intervals come back."""
+    from engine.experiments import reach_integration
+
+    small = reach_integration.findings(reach_integration.run(trials=2, seed=1))
+    assert {f.verdict for f in small} == {"not reproduced"}
+    assert all(f.statistic.low is None or math.isnan(f.statistic.low) for f in small)
+    enough = reach_integration.findings(reach_integration.run(trials=reach_integration.MIN_INTERVAL_N, seed=1))
+    assert all(not math.isnan(f.statistic.low) and f.statistic.low < f.statistic.high for f in enough)

@@ -108,6 +108,34 @@ def test_sensing_reaches_the_motors_only_through_the_field():
     assert math.dist(body.hand(), start) > 0.05
 
 
+@pytest.mark.parametrize("perturbed", ["rays", "joints"])
+def test_the_felt_arm_and_its_rays_reach_the_steering_field_only_through_the_proprioceptive_delay(perturbed):
+    """Two runs alike but for one observation at 1.2 s, where the rays are told of a block beside
+    every ray, or the felt joints are 5 degrees off: the palm's steering field gets the same
+    input, step for step, until the proprioceptive delay (0.5 s) has passed, and a different one
+    then. (A ray or a felt joint read undelayed, beside the field's timing, fails this.)"""
+    config = ArmConfig(proprio_delay_s=0.5)
+    at, delay = round(1.2 / config.dt), round(0.5 / config.dt)
+    inputs = []
+    for perturb in (False, True):
+        body, agent = ArmBody(DISTAL_PAST_PROXIMAL_OBSTACLE, config.senses, config.body), ArmAgent(config)
+        observation, _ = body.reset(seed=3)
+        agent.reset()
+        run = []
+        for k in range(at + delay + 3):
+            if perturb and k == at:
+                if perturbed == "rays":
+                    observation = observation._replace(proximity_m=tuple(0.02 for _ in observation.proximity_m))
+                else:
+                    observation = observation._replace(joints_rad=tuple(q + math.radians(5.0) for q in observation.joints_rad))
+            command = agent.act(observation)
+            run.append(agent.steering.input.copy())
+            observation, *_ = body.step(command)
+        inputs.append(run)
+    differs = [k for k in range(len(inputs[0])) if not np.array_equal(inputs[0][k], inputs[1][k])]
+    assert differs and differs[0] == at + delay, (differs[:3], at + delay)
+
+
 INTEGRATION_TRIALS = 100  # localisations per condition (the experiment's default is 200)
 # the verdicts the model gives, seed for seed, on the reduced trials: the orientation and prism
 # findings hold on every seed; the two "both" findings are underpowered at this size and come

@@ -75,6 +75,16 @@ def test_the_arm_grasps_the_toy_and_a_visual_delay_answers_later(seed):
     assert grasped["visual-delayed"] > grasped["typical"]
 
 
+@pytest.mark.parametrize("seed", [1, 2])
+def test_a_block_beside_the_palms_way_is_passed_without_a_bump(seed):
+    """A block centred 6 cm left of the palm's straight way to the toy: the steering field takes it
+    round (6.6-6.8 s on seeds 1-3, no bump); without its free space the forearm hits the block
+    (an outside review's ablation: a bump on every seed)."""
+    script = {**GRASP, "seed": seed, "timeline": [{"t": 0.0, "place": {"kind": "box", "x": -0.04, "y": 0.34}}, {"t": 0.0, "go": True}]}
+    result = run_script(parse_script(script))
+    assert result.outcome == "reached" and result.collisions == 0, result.summary()
+
+
 def test_a_busy_grasp_session_replays_point_for_point():
     """Moving the toy while the arm reaches, stopping, tuning the delays live, a reset."""
     script = parse_script(
