@@ -81,7 +81,6 @@ def _check_free(host: str, port: int, option: str) -> None:
             raise UsageError(f"{host_option}: cannot listen on {host} ({error.strerror or error}); give an address of this machine, such as 127.0.0.1") from None
 
 
-LOOPBACK = ("127.0.0.1", "localhost", "::1", "[::1]")
 
 
 def _hosts(host: str, origins: tuple[str, ...]) -> tuple[str, ...] | None:
@@ -89,6 +88,8 @@ def _hosts(host: str, origins: tuple[str, ...]) -> tuple[str, ...] | None:
     name is refused), plus the hosts of the allowed origins; listening on other addresses, any
     (the names a LAN uses for this machine are not known here)."""
     from urllib.parse import urlsplit
+
+    from app.web.edge import LOOPBACK
 
     if host not in LOOPBACK:
         return None

@@ -59,6 +59,10 @@ SECURITY_HEADERS = [
 ]
 
 
+# the names a server on loopback answers to (its Host allow-list: a DNS-rebound name is refused)
+LOOPBACK = ("127.0.0.1", "localhost", "::1", "[::1]")
+
+
 def origin_allowed(origin: str | None, host: str | None, allowed: tuple[str, ...] = ()) -> bool:
     """Whether a request with this Origin (None: none sent) to this Host may act."""
     if origin is None:

@@ -53,12 +53,19 @@ import viser
 from viser import uplot
 
 from app.web.live import FrameSink, LiveSession, LiveSessions
+from app.web.edge import LOOPBACK
 from app.web.viser_guard import TokenAttempts, lock_down, same_origin
 from engine.params import PROPRIO_DELAY, VISUAL_DELAY, WINDOW, Param
 from game.levels import parse_level
 from game.profiles import BUILTIN_NAMES, GAME_FIELD, builtin_profile
 
 REDRAW_HZ = 20
+# The console's sockets are few (a therapist's one or two): capped, so that they can never use up
+# the file descriptors the web game shares with them; a connection not unlocked in time is closed
+MAX_CONNECTIONS = 64
+MAX_PER_ADDRESS = 16
+UNLOCK_WITHIN_S = 120.0
+MAX_CONSOLES_PER_THERAPIST = 4  # unlocked, as a session's owner sockets
 # A slider sends one tune this long after its last move (as the therapist's page does): a drag
 # is one recorded change, not one per step of the thumb
 TUNE_SETTLE_S = 0.25
@@ -778,7 +785,15 @@ class ViserConsole:
         self.loop = asyncio.get_running_loop()  # made in the app's lifespan, on its loop
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         # no share URL whatever a client sends, 1 MB messages, its own origin only
-        self.guard = lock_down(self.server, max_message_bytes=MAX_MESSAGE_BYTES, allowed_origins=same_origin())
+        self.guard = lock_down(
+            self.server,
+            max_message_bytes=MAX_MESSAGE_BYTES,
+            allowed_origins=same_origin(),
+            allowed_hosts=LOOPBACK if host in LOOPBACK else None,  # on loopback: no rebound name
+            max_connections=MAX_CONNECTIONS,
+            max_per_address=MAX_PER_ADDRESS,
+            admit_within_s=UNLOCK_WITHIN_S,
+        )
         self.attempts = TokenAttempts()  # counted here, on the server: a page cannot reset them
         self.url = f"http://{'localhost' if host in ('127.0.0.1', '::1') else host}:{self.server.get_port()}/"
         self._tokens: dict[str, str] = {}  # token -> therapist
@@ -855,7 +870,13 @@ class ViserConsole:
                 else:
                     message.content = f"*wrong token* ({verdict.connection_tries} of {self.attempts.per_connection})"
                 return
+            with self._views_lock:
+                open_here = sum(view.owner == owner for view in self.views.values())
+            if open_here >= MAX_CONSOLES_PER_THERAPIST:  # one therapist cannot slow the others' consoles
+                message.content = f"*{owner} has {open_here} consoles open already: close one first*"
+                return
             self.attempts.right(client.client_id)
+            self.guard.admit(client.client_id)
             for handle in (note, box, unlock, message):
                 handle.remove()
             self.unlock(client, owner)
@@ -867,12 +888,17 @@ class ViserConsole:
         view = ConsoleView(self, client, owner)
         with self._views_lock:
             self.views[client.client_id] = view
+        if not self.guard.is_connected(client.client_id):  # it left while unlocking: its
+            self._drop(client.client_id)  # disconnect callback has run already
         return view
 
     def _on_disconnect(self, client) -> None:
         self.attempts.forget(client.client_id)  # the address's count stays
+        self._drop(client.client_id)
+
+    def _drop(self, client_id: int) -> None:
         with self._views_lock:
-            view = self.views.pop(client.client_id, None)
+            view = self.views.pop(client_id, None)
         if view is not None and view.sink is not None:
             self.live.remove_sink(view.sink)
 
@@ -905,8 +931,10 @@ class ViserConsole:
                 views = list(self.views.values())
             connected = self.server.get_clients()
             for view in views:
-                if getattr(view.client, "client_id", None) is not None and view.client.client_id not in connected:
-                    continue  # gone: its disconnect callback drops it
+                client_id = getattr(view.client, "client_id", None)
+                if client_id is not None and client_id not in connected:
+                    self._drop(client_id)  # gone (its disconnect callback drops it too)
+                    continue
                 try:
                     if view.tunes_due():  # sent beside the drawing: a slow store must not stall it
                         self._tune_sender.submit(view.flush_tunes)

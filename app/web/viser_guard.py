@@ -79,10 +79,23 @@ What ``lock_down`` makes hold, and the viser internals it hooks (line numbers: v
    ``on_client_connect``), with ``client.camera`` aiming: that client's only. Anything added
    later to ``server.scene``/``server.gui`` would go to locked clients too.
 
-Not covered: viser's HTTP page is served to anyone who can reach the port (it is viser's
-static client, no app data); a client can still send any other message type (camera, GUI
-updates for *its own* or global GUI elements, 512 KiB upload chunks to upload buttons that
-exist) -- each under ``max_message_bytes``.
+6. **Names, numbers and deadlines.** Every request (the page and the handshake) whose ``Host``
+   names no host of ``allowed_hosts`` gets HTTP 400 (a page on a DNS-rebound name reaches
+   nothing); the page's responses forbid framing (``X-Frame-Options: DENY``, CSP
+   ``frame-ancestors 'none'``). A handshake past ``max_connections`` open connections, or past
+   ``max_per_address`` from one address, gets HTTP 503: the console's sockets cannot use up the
+   process's file descriptors. A connection the app has not ``admit``-ted within ``admit_within_s``
+   of its handshake (no right token) is closed (1008).
+
+7. **Malformed messages close the client.** A GUI update whose value is not of its element's
+   kind (a bool or a string for a slider's number: viser would cast it with ``type(old)(new)``),
+   and any message a handler raises on (an unknown prop, a wrong type), closes that client with
+   1003 (one log line a second at most), where viser would log a traceback per message.
+
+Not covered: a client can still send any other well-formed message type (camera, GUI updates
+for *its own* or global GUI elements, 512 KiB upload chunks to upload buttons that exist) --
+each under ``max_message_bytes``; a bare TCP connection that sends no request is closed by
+websockets' own 10 s opening timeout.
 """
 
 from __future__ import annotations
@@ -115,6 +128,7 @@ SHARE_MESSAGES: tuple[type, ...] = (_messages.ShareUrlRequest, _messages.ShareUr
 """Client->server message types that would start (or stop) viser's share-URL tunnel."""
 
 POLICY_VIOLATION = 1008  # the close code disconnect() sends by default
+UNSUPPORTED_DATA = 1003  # a malformed message
 
 
 # --------------------------------------------------------------------------- origin helper
@@ -162,11 +176,23 @@ class Guard:
         max_message_bytes: int,
         allowed_origins: OriginCheck,
         close_grace_s: float,
+        allowed_hosts: tuple[str, ...] | None = None,
+        max_connections: int | None = None,
+        max_per_address: int | None = None,
+        admit_within_s: float | None = None,
     ) -> None:
         self.server = server
         self.max_message_bytes = max_message_bytes
         self.allowed_origins = allowed_origins
         self.close_grace_s = close_grace_s
+        self.allowed_hosts = None if allowed_hosts is None else {h.lower() for h in allowed_hosts if h}
+        self.max_connections = max_connections
+        self.max_per_address = max_per_address
+        self.admit_within_s = admit_within_s
+        self._ws_server: Any = None  # websockets' Server (set by lock_down)
+        self._admitted: set[int] = set()
+        self._deadlines: dict[int, asyncio.Task] = {}  # on viser's loop only
+        self._malformed_logged_at = 0.0
         self._websock = server._websock_server
         self._loop: asyncio.AbstractEventLoop = self._websock._background_event_loop  # type: ignore
         self._lock = threading.Lock()
@@ -178,6 +204,12 @@ class Guard:
         """ShareUrlRequest / ShareUrlDisconnect messages dropped."""
         self.closed_at_lock_down = 0
         """Connections that were open when lock_down ran and were closed by it."""
+        self.refused_hosts = 0
+        """Requests answered 400 (a Host not allowed)."""
+        self.refused_full = 0
+        """Handshakes answered 503 (too many connections)."""
+        self.closed_malformed = 0
+        """Clients closed for a malformed message."""
 
     # ---------------------------------------------------------------- per client
     def address_of(self, client_id: int) -> str | None:
@@ -211,6 +243,14 @@ class Guard:
         with self._lock:
             return client_id in self._closing
 
+    def admit(self, client_id: int) -> None:
+        """This client may stay past ``admit_within_s`` (it gave the right token)."""
+        with self._lock:
+            self._admitted.add(client_id)
+
+    def is_connected(self, client_id: int) -> bool:
+        return client_id in self._websock._live_connections and not self.is_closing(client_id)
+
     async def _close(self, connection: Any, code: int, reason: str, delay_s: float) -> None:
         if delay_s > 0:
             await asyncio.sleep(delay_s)
@@ -230,14 +270,46 @@ class Guard:
             protocol.max_message_size = self.max_message_bytes
             if protocol.max_fragment_size is None or protocol.max_fragment_size > self.max_message_bytes:
                 protocol.max_fragment_size = self.max_message_bytes
-            if _wants_websocket(request):
-                refused = self._check_origin(connection, request)
-                if refused is not None:
-                    return refused
-            return original(connection, request) if original is not None else None
+            refused = self._check_host(connection, request)
+            if refused is None and _wants_websocket(request):
+                refused = self._check_origin(connection, request) or self._check_room(connection)
+            if refused is not None:
+                return refused
+            response = original(connection, request) if original is not None else None
+            if isinstance(response, Response):  # the page: never inside another site's frame
+                response.headers["X-Frame-Options"] = "DENY"
+                response.headers["Content-Security-Policy"] = "frame-ancestors 'none'"
+            return response
 
         process_request.__wrapped__ = original  # type: ignore[attr-defined]
         return process_request
+
+    def _check_host(self, connection: Any, request: Request) -> Response | None:
+        if self.allowed_hosts is None:
+            return None
+        hosts = request.headers.get_all("Host")
+        host = hosts[0].strip().lower() if len(hosts) == 1 else ""
+        name = host.rsplit(":", 1)[0] if not host.endswith("]") else host
+        if name in self.allowed_hosts or host in self.allowed_hosts:
+            return None
+        with self._lock:
+            self.refused_hosts += 1
+        return connection.respond(http.HTTPStatus.BAD_REQUEST, "unknown Host: this server answers only to its own names\n")
+
+    def _check_room(self, connection: Any) -> Response | None:
+        """503 past max_connections open connections, or max_per_address from this one's address
+        (counted over websockets' open connections, this one included)."""
+        open_now = list(self._ws_server.handlers) if self._ws_server is not None else []
+        peer = _peer_ip(connection)
+        full = self.max_connections is not None and len(open_now) > self.max_connections
+        if not full and self.max_per_address is not None and peer is not None:
+            full = sum(_peer_ip(other) == peer for other in open_now) > self.max_per_address
+        if not full:
+            return None
+        with self._lock:
+            self.refused_full += 1
+        log.warning("viser handshake refused: too many connections (from %s)", peer)
+        return connection.respond(http.HTTPStatus.SERVICE_UNAVAILABLE, "too many console connections\n")
 
     def _check_origin(self, connection: Any, request: Request) -> Response | None:
         origins = request.headers.get_all("Origin")
@@ -257,7 +329,7 @@ class Guard:
         log.warning("viser handshake refused: Origin %r, Host %r, from %s", origins, hosts, peer)
         return connection.respond(http.HTTPStatus.FORBIDDEN, "Forbidden: origin not allowed.\n")
 
-    def _filter_dispatch(self, original: Callable, *, count: bool) -> Callable:
+    def _filter_dispatch(self, original: Callable, *, count: bool, handlers: dict) -> Callable:
         # viser hands each message to the server's dispatcher and to the client connection's:
         # both are filtered, only the server's counts
         async def dispatch(client_id: Any, message: Any) -> None:
@@ -270,22 +342,76 @@ class Guard:
                 closing = client_id in self._closing
             if closing:
                 return
-            await original(client_id, message)
+            if isinstance(message, _messages.GuiUpdateMessage) and not _value_fits(handlers, message):
+                self._malformed(client_id, "a value of the wrong kind")
+                return
+            try:
+                await original(client_id, message)
+            except Exception as error:  # viser's handlers assert and cast: a bad message raises
+                self._malformed(client_id, f"{type(error).__name__} in {type(message).__name__}")
 
         dispatch.__wrapped__ = original  # type: ignore[attr-defined]
         return dispatch
+
+    def _malformed(self, client_id: Any, what: str) -> None:
+        with self._lock:
+            self.closed_malformed += 1
+            now = time.monotonic()
+            say, self._malformed_logged_at = now - self._malformed_logged_at >= 1.0, now
+        if say:
+            log.warning("viser client %s closed: a malformed message (%s)", client_id, what)
+        self.disconnect(client_id, code=UNSUPPORTED_DATA, reason="malformed message")
 
     async def _on_infra_connect(self, conn: Any) -> None:
         connection = self._websock._live_connections.get(conn.client_id)
         with self._lock:
             self._addresses[conn.client_id] = _peer_ip(connection) if connection is not None else None
-        conn._handle_incoming_message = self._filter_dispatch(conn._handle_incoming_message, count=False)
+        conn._handle_incoming_message = self._filter_dispatch(conn._handle_incoming_message, count=False, handlers=conn._incoming_handlers)
+        if self.admit_within_s is not None:
+            self._deadlines[conn.client_id] = asyncio.get_running_loop().create_task(self._admission_deadline(conn.client_id))
+
+    async def _admission_deadline(self, client_id: int) -> None:
+        await asyncio.sleep(self.admit_within_s or 0.0)
+        self._deadlines.pop(client_id, None)
+        with self._lock:
+            admitted = client_id in self._admitted
+        if not admitted:
+            self.disconnect(client_id, reason="no access token in time")
 
     async def _on_infra_disconnect(self, conn: Any) -> None:
         # registered after ViserServer's own: runs after the app's disconnect callbacks
+        deadline = self._deadlines.pop(conn.client_id, None)
+        if deadline is not None:
+            deadline.cancel()
         with self._lock:
             self._addresses.pop(conn.client_id, None)
             self._closing.discard(conn.client_id)
+            self._admitted.discard(conn.client_id)
+
+
+def _value_fits(handlers: dict, message: Any) -> bool:
+    """Whether a GUI update's ``value`` is of the kind its element holds (a number for a number,
+    not a bool or a string; a string for a string; a bool for a bool; a list of as many for a
+    tuple), looked up in the GUI APIs whose handlers take the message; True when unknown."""
+    if "value" not in message.updates:
+        return True
+    for callback in handlers.get(_messages.GuiUpdateMessage, ()):
+        handle = getattr(getattr(callback, "__self__", None), "_gui_input_handle_from_uuid", {}).get(message.uuid)
+        if handle is not None:
+            return _same_kind(handle._impl.value, message.updates["value"])
+    return True
+
+
+def _same_kind(current: Any, new: Any) -> bool:
+    if isinstance(current, bool):
+        return isinstance(new, bool)
+    if isinstance(current, (int, float)):
+        return isinstance(new, (int, float)) and not isinstance(new, bool)
+    if isinstance(current, str):
+        return isinstance(new, str)
+    if isinstance(current, tuple):
+        return isinstance(new, (list, tuple)) and len(new) == len(current) and all(_same_kind(a, b) for a, b in zip(current, new))
+    return True
 
 
 def _peer_ip(connection: Any) -> str | None:
@@ -345,6 +471,10 @@ def lock_down(
     close_existing: bool = True,
     close_grace_s: float = 1.0,
     timeout_s: float = 5.0,
+    allowed_hosts: tuple[str, ...] | None = None,
+    max_connections: int | None = None,
+    max_per_address: int | None = None,
+    admit_within_s: float | None = None,
 ) -> Guard:
     """Lock down this running ``ViserServer`` (see the module docstring for what holds and how).
 
@@ -357,6 +487,8 @@ def lock_down(
     ``close_existing``: close the connections open when this runs (they passed no checks).
     ``close_grace_s``: how long ``Guard.disconnect`` waits for the closing handshake before
     aborting the TCP connection. ``timeout_s``: how long to wait for viser's event loop.
+    ``allowed_hosts`` (None: any), ``max_connections``, ``max_per_address`` (None: no cap) and
+    ``admit_within_s`` (None: no deadline): see 6 in the module docstring.
 
     Call it once, right after constructing the server, from any thread but viser's event loop.
     """
@@ -380,6 +512,10 @@ def lock_down(
         max_message_bytes=max_message_bytes,
         allowed_origins=allowed_origins,
         close_grace_s=close_grace_s,
+        allowed_hosts=allowed_hosts,
+        max_connections=max_connections,
+        max_per_address=max_per_address,
+        admit_within_s=admit_within_s,
     )
 
     # 1. share URL: the Python API first (any thread may call it)
@@ -396,10 +532,11 @@ def lock_down(
     async def install() -> None:
         # everything that the loop reads per connection / per message, swapped on the loop
         ws_server = _find_websockets_server(websock, loop)
+        guard._ws_server = ws_server
         ws_server.process_request = guard._process_request(ws_server.process_request)
         for message_type in SHARE_MESSAGES:
             websock._incoming_handlers.pop(message_type, None)
-        dispatch = guard._filter_dispatch(websock._handle_incoming_message, count=True)
+        dispatch = guard._filter_dispatch(websock._handle_incoming_message, count=True, handlers=websock._incoming_handlers)
         websock._handle_incoming_message = dispatch
         websock.on_client_connect(guard._on_infra_connect)
         websock.on_client_disconnect(guard._on_infra_disconnect)

@@ -12,6 +12,7 @@ import socket
 import subprocess
 import threading
 import time
+import urllib.error
 import urllib.request
 
 import msgspec
@@ -488,3 +489,111 @@ def test_token_attempts_thread_safe():
         t.join()
     assert attempts.connection_tries("shared") == 16000
     assert attempts.address_tries("10.0.0.9") == 16000
+
+
+# --------------------------------------------------------------------------- names, numbers, deadlines
+def test_a_rebound_host_gets_400_on_the_page_and_the_handshake_and_the_page_is_never_framed(bare_server):
+    """On loopback the console answers only to loopback's names: a page on a DNS-rebound name
+    (Origin and Host both evil.example, so "same origin") reaches nothing."""
+    guard = lock_down(bare_server, allowed_origins=same_origin(), allowed_hosts=("127.0.0.1", "localhost"))
+    port = bare_server.get_port()
+    rebound = urllib.request.Request(f"http://127.0.0.1:{port}/", headers={"Host": f"evil.example:{port}"})
+    with pytest.raises(urllib.error.HTTPError) as error:
+        urllib.request.urlopen(rebound, timeout=3)
+    assert error.value.code == 400
+    with urllib.request.urlopen(f"http://localhost:{port}/", timeout=3) as page:
+        assert page.headers["X-Frame-Options"] == "DENY" and "frame-ancestors 'none'" in page.headers["Content-Security-Policy"]
+
+    async def scenario():
+        with pytest.raises(websockets.exceptions.InvalidStatus) as refused:
+            async with connect(port, origin=f"http://evil.example:{port}", additional_headers={"Host": f"evil.example:{port}"}):
+                pass
+        assert refused.value.response.status_code == 400
+        async with connect(port, origin=f"http://127.0.0.1:{port}") as ws:
+            await read_replay(ws)
+
+    asyncio.run(scenario())
+    assert guard.refused_hosts == 2
+
+
+def test_handshakes_past_the_caps_get_503_and_room_comes_back(bare_server):
+    """An outside review held 1080 bare console sockets open and the web game ran out of file
+    descriptors: the console's connections are capped, in all and per address."""
+    guard = lock_down(bare_server, allowed_origins=same_origin(), max_connections=5, max_per_address=3)
+    port = bare_server.get_port()
+
+    async def scenario():
+        held = [await connect(port).__aenter__() for _ in range(3)]
+        with pytest.raises(websockets.exceptions.InvalidStatus) as full:
+            async with connect(port):
+                pass
+        assert full.value.response.status_code == 503
+        await held.pop().close()
+        await asyncio.sleep(0.1)
+        async with connect(port) as ws:  # room again
+            await read_replay(ws)
+        for ws in held:
+            await ws.close()
+
+    asyncio.run(scenario())
+    assert guard.refused_full == 1
+
+
+def test_a_connection_not_admitted_in_time_is_closed_an_admitted_one_stays(bare_server):
+    guard = lock_down(bare_server, allowed_origins=same_origin(), admit_within_s=0.5)
+    port = bare_server.get_port()
+
+    async def scenario():
+        async with connect(port) as idle, connect(port) as admitted:
+            await read_replay(idle)
+            await read_replay(admitted)
+            ids = sorted(bare_server._websock_server._live_connections)
+            guard.admit(ids[-1])  # the newer one
+            assert await closed_code(idle, timeout=3) == 1008
+            await asyncio.sleep(0.7)
+            assert admitted.state is websockets.protocol.State.OPEN
+
+    asyncio.run(scenario())
+
+
+def test_a_malformed_gui_update_closes_its_client_with_one_log_line(guarded, caplog):
+    """A slider sent a bool or a string (viser would cast it: true became 1.0, "2.5" 2.5) and an
+    update of a prop the element has not (viser asserts: a traceback per message) close the
+    client (1003); a number is taken."""
+    server, guard, _ = guarded
+    port = server.get_port()
+    seen: list[float] = []
+
+    def on_connect(client):
+        slider = client.gui.add_slider("delay", min=0.0, max=3.0, step=0.05, initial_value=0.0)
+        slider.on_update(lambda _: seen.append(slider.value))
+
+    server.on_client_connect(on_connect)
+
+    async def slider_uuid(ws) -> str:
+        deadline = time.monotonic() + 3
+        while time.monotonic() < deadline:
+            for message in decode_batch(await asyncio.wait_for(ws.recv(), 3)):
+                if message["type"] == "GuiSliderMessage":
+                    return message["uuid"]
+        raise AssertionError("no slider")
+
+    async def send(updates) -> int | None:
+        async with connect(port) as ws:
+            await ws.send(encode({"type": "ViewerCameraMessage", "wxyz": [1, 0, 0, 0], "position": [0, 0, 1], "image_height": 600, "image_width": 800, "fov": 1.0, "near": 0.01, "far": 100.0, "look_at": [0, 0, 0], "up_direction": [0, 0, 1]}))
+            uuid = await slider_uuid(ws)
+            await ws.send(encode({"type": "GuiUpdateMessage", "uuid": uuid, "updates": updates}))
+            try:
+                return await closed_code(ws, timeout=1.5)
+            except BaseException:  # not closed: still open
+                return None
+
+    async def scenario():
+        assert await send({"value": 1.5}) is None
+        for bad in ({"value": True}, {"value": "2.5"}, {"bogus": 1}):
+            assert await send(bad) == 1003, bad
+
+    with caplog.at_level("WARNING", logger="app.web.viser_guard"):
+        asyncio.run(scenario())
+    assert seen == [1.5] and guard.closed_malformed == 3
+    assert sum("malformed" in r.getMessage() for r in caplog.records) <= 3
