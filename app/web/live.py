@@ -543,6 +543,14 @@ class LiveSessions:
                     live.described = {**live.described, "profile": event["settings"]}
             return payload["events"]
 
+    async def budgeted_command(self, live: LiveSession, data: Any) -> list[dict[str, Any]]:
+        """``command`` for a client without a socket of its own (the viser console): it spends
+        the session's budget like the sockets and REST (Refused past it), checked here on the
+        loop (the budget is not thread-safe)."""
+        if not live.budget.allow():
+            raise Refused(f"too many commands (at most {self.limits.commands_per_second:g} a second for this session)", status=429)
+        return await self.command(live, data)
+
     async def _make_durable(self, live: LiveSession, writes: list) -> None:
         """Write a pending command's records, then tell the worker whether it stands."""
         if not writes:

@@ -46,13 +46,13 @@ import secrets
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any, Coroutine
+from typing import Any, Callable, Coroutine
 
 import numpy as np
 import viser
 from viser import uplot
 
-from app.web.live import FrameSink, LiveSession, LiveSessions
+from app.web.live import CLOSED_REASONS, FrameSink, LiveSession, LiveSessions
 from app.web.edge import LOOPBACK
 from app.web.viser_guard import TokenAttempts, lock_down, same_origin
 from engine.params import PROPRIO_DELAY, VISUAL_DELAY, WINDOW, Param
@@ -66,6 +66,7 @@ MAX_CONNECTIONS = 64
 MAX_PER_ADDRESS = 16
 UNLOCK_WITHIN_S = 120.0
 MAX_CONSOLES_PER_THERAPIST = 4  # unlocked, as a session's owner sockets
+MAX_WAITING_COMMANDS = 8  # a console's commands queued behind the one in flight
 # A slider sends one tune this long after its last move (as the therapist's page does): a drag
 # is one recorded change, not one per step of the thumb
 TUNE_SETTLE_S = 0.25
@@ -74,6 +75,7 @@ IN_USE_S = 1.0
 MAX_MESSAGE_BYTES = 1_000_000
 BAR_RADIUS_M = 0.07  # the field's bars stand on a ring this far from the robot's centre
 NONE = "(no live session)"
+CUSTOM = "(custom)"  # the profile list's entry for a session's own profile
 
 # The camera: from the south (the arena's -y side), 60 degrees above the floor, a 40 degree
 # vertical field of view, far enough back that the arena fills most of the part of a 16:10
@@ -175,6 +177,10 @@ class ConsoleView:
         self._moved_at = -math.inf
         self._tunes_lock = threading.Lock()
         self._sending = threading.RLock()  # one command of this console in flight at a time
+        # the console's commands run here, in order, never on viser's shared thread pool (a
+        # console's flood must not stall the other consoles' callbacks); at most a few wait
+        self._commands = ThreadPoolExecutor(max_workers=1, thread_name_prefix="bindbot-console")
+        self._waiting = 0
         self._build_gui()
         client.scene.on_click()(self._on_click)
 
@@ -194,13 +200,14 @@ class ConsoleView:
         gui = self.client.gui
         self.title = gui.add_markdown(f"**bindbot console** ({self.owner}) — click the floor to place the target")
         self.choose = gui.add_dropdown("Live session", [NONE], initial_value=NONE)
-        self.profile = gui.add_dropdown("Profile", list(BUILTIN_NAMES), initial_value="typical")
+        self.profile = gui.add_dropdown("Profile", [*BUILTIN_NAMES, CUSTOM], initial_value="typical")
         self.visual = _timing_slider(gui, "Visual delay (s)", VISUAL_DELAY)
         self.proprio = _timing_slider(gui, "Proprio delay (s)", PROPRIO_DELAY)
         self.window = _timing_slider(gui, "Window (s)", WINDOW)
         self.ghost = gui.add_dropdown("Ghost robot", ["(none)", *BUILTIN_NAMES], initial_value="(none)")
         go, stop, reset = gui.add_button("Go"), gui.add_button("Stop"), gui.add_button("Reset")
-        self.status = gui.add_markdown("")
+        self.status = gui.add_markdown("")  # the session's state, rewritten with each frame
+        self.notice = gui.add_markdown("")  # what became of the last command: kept until the next
         space = GAME_FIELD.space  # the field every play session runs on
         self.plot = _field_plot(
             gui,
@@ -216,11 +223,11 @@ class ConsoleView:
 
         # a session chosen in the browser is taken up by the next round (refresh_choices): every
         # switch happens there, on the console's thread
-        self.profile.on_update(lambda _: self._command({"profile": self.profile.value}))
+        self.profile.on_update(lambda _: self.profile.value != CUSTOM and self._command({"profile": self.profile.value}))
         self.visual.on_update(lambda _: self._moved("visual_delay_s", self.visual))
         self.proprio.on_update(lambda _: self._moved("proprio_delay_s", self.proprio))
         self.window.on_update(lambda _: self._moved("window_s", self.window))
-        self.ghost.on_update(lambda _: self._set_ghost())
+        self.ghost.on_update(lambda _: self._quiet() or self.submit(self._set_ghost))
         go.on_click(lambda _: self._command({"go": True}))
         stop.on_click(lambda _: self._command({"stop": True}))
         reset.on_click(lambda _: self._command({"reset": True}))
@@ -263,9 +270,31 @@ class ConsoleView:
         with self._tunes_lock:
             self._tunes, self._tunes_for = {}, None
 
+    def submit(self, work: Callable[[], None]) -> None:
+        """Run ``work`` on this console's command thread, after those waiting; past
+        MAX_WAITING_COMMANDS it is dropped, and the console says so."""
+        with self._tunes_lock:
+            if self._waiting >= MAX_WAITING_COMMANDS:
+                self.notice.content = "*too many changes at once: wait a moment*"
+                return
+            self._waiting += 1
+
+        def run() -> None:
+            with self._tunes_lock:
+                self._waiting -= 1
+            work()
+
+        try:
+            self._commands.submit(run)
+        except RuntimeError:  # the console is closing
+            pass
+
     def _command(self, command: dict) -> None:
         if self._quiet():  # the console moving its own GUI (a session chosen): not a request
             return
+        self.submit(lambda: self._ordered(command))
+
+    def _ordered(self, command: dict) -> None:
         with self._sending:
             if "profile" in command:
                 self._drop_tunes()  # the profile sets every delay: moves made before it are overtaken
@@ -274,24 +303,35 @@ class ConsoleView:
             self._send(self.current, command)
 
     def _send(self, live: LiveSession | None, command: dict) -> None:
+        """One command through the session's budget (shared with its sockets and REST) and the
+        durable-before-applied path; what became of it stays in the notice line."""
         if live is None or live.closed or live.owner != self.owner:
+            self.notice.content = "*no live session: nothing was sent*"
             return
         try:
-            self.console.call(self.console.live.command(live, command))
-            self.status.content = ""
-        except Exception as error:  # a refused value shows in the panel; the console carries on
-            self.status.content = f"*{error}*"
+            events = self.console.call(self.console.live.budgeted_command(live, command))
+        except TimeoutError:
+            self.notice.content = "*not confirmed yet: the change may still be applied*"
+            return
+        except Exception as error:  # a refused value, the budget, the records: said, the console carries on
+            self.notice.content = f"*{error}*"
+            return
+        refused = [event for event in events if event.get("type") == "refused"]
+        self.notice.content = f"*not done: {refused[0].get('reason', 'refused')}*" if refused else ""
 
     def _set_ghost(self) -> None:
-        if self._quiet() or self.current is None:
+        if self.current is None:
             return
         name = self.ghost.value
         try:
             self.console.call(self.console.live.set_ghost(self.current, None if name == "(none)" else builtin_profile(name)))
+            self.notice.content = ""
         except Exception as error:
-            self.status.content = f"*{error}*"
+            self.notice.content = f"*{error}*"
 
     def _select(self, chosen: LiveSession | None) -> None:
+        if chosen is None and self.current is not None:
+            self._ended(self.current)
         if chosen is not self.current:
             self._drop_tunes()  # moves made on the session shown before
             if self.sink is not None:
@@ -319,8 +359,9 @@ class ConsoleView:
             for slider, key in ((self.visual, "visual_delay_s"), (self.proprio, "proprio_delay_s"), (self.window, "window_s")):
                 if abs(float(slider.value) - float(profile[key])) > 1e-9:
                     slider.value = profile[key]
-            if profile["name"] in BUILTIN_NAMES and self.profile.value != profile["name"]:
-                self.profile.value = profile["name"]
+            shown = profile["name"] if profile["name"] in BUILTIN_NAMES else CUSTOM
+            if self.profile.value != shown:
+                self.profile.value = shown
             if ghost_name is not None and ghost_name in self.ghost.options and self.ghost.value != ghost_name:
                 self.ghost.value = ghost_name
         finally:
@@ -337,7 +378,23 @@ class ConsoleView:
         with self._tunes_lock:
             if self._tunes or time.monotonic() - self._moved_at < IN_USE_S:
                 return
-        self._show_profile(profile)
+        self._show_profile(profile, live.ghost or "(none)")
+
+    def _ended(self, live: LiveSession) -> None:
+        """The session shown has ended and no other is live: said, and the scene emptied (the
+        next session shown draws it again)."""
+        why = CLOSED_REASONS.get(live.ended_because or "ended", "the session has ended")
+        self.status.content = f"*session #{live.id} has ended ({why}); no live session now*"
+        for node in (*_all_nodes(self._nodes), *_all_nodes(self._arm_nodes)):
+            node.visible = False
+        self._drawn_body = ""  # the next frame switches the scene to its body again
+
+    def close(self) -> None:
+        self._commands.shutdown(wait=False, cancel_futures=True)
+
+    def wait_idle(self, timeout: float = 10.0) -> None:
+        """Until the commands submitted so far have run (for tests and a clean stop)."""
+        self._commands.submit(lambda: None).result(timeout)
 
     def _on_click(self, event) -> None:
         # where the click's ray meets the floor (z = 0) is where the target goes
@@ -802,7 +859,6 @@ class ViserConsole:
         self.views: dict[int, ConsoleView] = {}  # client id -> its unlocked console
         self._views_lock = threading.Lock()
         self._stop = threading.Event()
-        self._tune_sender = ThreadPoolExecutor(max_workers=4, thread_name_prefix="bindbot-tune")
         # what every client starts with (also a locked one): the default arena, nothing of a session
         position, look_at, fov = camera_for(DEFAULT_ARENA)
         camera = self.server.initial_camera
@@ -899,8 +955,10 @@ class ViserConsole:
     def _drop(self, client_id: int) -> None:
         with self._views_lock:
             view = self.views.pop(client_id, None)
-        if view is not None and view.sink is not None:
-            self.live.remove_sink(view.sink)
+        if view is not None:
+            view.close()
+            if view.sink is not None:
+                self.live.remove_sink(view.sink)
 
     # -------------------------------------------------------------- camera
     @staticmethod
@@ -937,7 +995,7 @@ class ViserConsole:
                     continue
                 try:
                     if view.tunes_due():  # sent beside the drawing: a slow store must not stall it
-                        self._tune_sender.submit(view.flush_tunes)
+                        view.submit(view.flush_tunes)
                     view.refresh_choices()
                     view.draw()
                 except Exception:  # a session ending mid-draw, a client leaving: next round
@@ -946,7 +1004,10 @@ class ViserConsole:
     def stop(self) -> None:
         self._stop.set()
         self.thread.join(timeout=5)
-        self._tune_sender.shutdown(wait=False, cancel_futures=True)
+        with self._views_lock:
+            views = list(self.views.values())
+        for view in views:
+            view.close()
         self.server.stop()
 
 

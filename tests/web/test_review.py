@@ -98,7 +98,7 @@ def test_choosing_a_session_in_the_console_sends_no_tune(database_url):
 
 
 @contextmanager
-def console_on_a_session(database_url: str) -> Iterator[tuple[TestClient, dict, Any]]:
+def console_on_a_session(database_url: str, profile: dict | str = "typical") -> Iterator[tuple[TestClient, dict, Any]]:
     """(a logged-in client, a free-play session it started, a console view showing it); the
     server stands in for the view's browser client."""
     from app.web.viser_console import ConsoleView
@@ -107,7 +107,7 @@ def console_on_a_session(database_url: str) -> Iterator[tuple[TestClient, dict, 
     app = create_app(Settings(database_url=database_url, viser_port=free_port(), engine_workers=0))
     with TestClient(app) as client:
         assert client.post("/api/login", json={"username": "ana", "password": PASSWORD}).status_code == 200
-        started = client.post("/api/sessions", json={"level": "free-play"}).json()
+        started = client.post("/api/sessions", json={"level": "free-play", "profile": profile}).json()
         view = ConsoleView(app.state.console, app.state.console.server, "ana")
         view.refresh_choices()
         yield client, started, view
@@ -141,11 +141,13 @@ def test_the_consoles_sliders_send_one_tune_where_they_rest_and_before_a_button(
 
         view.proprio.value = 0.6  # then Go at once: the tune first
         view._command({"go": True})
+        view.wait_idle()
         sent = changes()
         assert [e["type"] for e in sent[1:]] == ["profile_changed", "started"] and sent[1]["settings"]["proprio_delay_s"] == 0.6
 
         view.visual.value = 2.5  # overtaken by the profile chosen after it
         view.profile.value = "proprio-delayed"
+        view.wait_idle()
         time.sleep(TUNE_SETTLE_S + 0.05)
         assert not view.tunes_due()
         view.flush_tunes(now=True)
@@ -318,3 +320,48 @@ def test_a_start_refused_at_the_last_moment_leaves_no_running_record(app, ana, m
     store = app.state.store
     assert [row["state"] for row in store.list_sessions()] in ([], ["interrupted"])
     assert all(row["state"] != "running" for row in store.list_sessions())
+
+
+def test_the_console_says_why_a_command_was_not_done_and_a_redraw_does_not_wipe_it(database_url):
+    """A review found the console silent: errors were overwritten by the next frame's state line,
+    layout refusals cleared it, and its commands skipped the session's budget. Now each says why
+    in its own line, kept until the next command."""
+    with console_on_a_session(database_url) as (client, started, view):
+        view._command({"place": {"kind": "box", "x": 0.0, "y": 0.0}})  # on the robot's start
+        view.wait_idle()
+        assert view.notice.content.startswith("*not done: box at (0, 0)") and "robot's start" in view.notice.content
+        view.refresh_choices()
+        view.draw()
+        assert "robot's start" in view.notice.content  # the state line is another element
+        view._command({"tune": {"visual_delay_s": 9.0}})
+        view.wait_idle()
+        assert "must lie in 0..3" in view.notice.content
+        live = client.app.state.live.get(started["id"])
+        live.budget.tokens, live.budget.rate = 0.0, 0.0  # the session's budget spent (by its sockets, say)
+        view._command({"go": True})
+        view.wait_idle()
+        assert "too many commands" in view.notice.content
+        assert ask(client, started["id"], "snapshot")["state"] == "ready"  # not done
+        live.budget.rate = 20.0
+        time.sleep(0.1)
+        view._command({"go": True})
+        view.wait_idle()
+        assert view.notice.content == "" and ask(client, started["id"], "snapshot")["state"] == "running"
+
+
+def test_a_custom_profile_shows_as_custom_and_a_built_in_can_be_chosen_from_it(database_url):
+    with console_on_a_session(database_url, profile={**builtin_profile("typical").model_dump(mode="json"), "name": "slow", "visual_delay_s": 2.0}) as (client, started, view):
+        assert view.profile.value == "(custom)" and view.visual.value == 2.0
+        view.profile.value = "typical"  # the list showed "typical" before: choosing it sent nothing
+        view.wait_idle()
+        assert ask(client, started["id"], "describe")["profile"]["name"] == "typical"
+
+
+def test_the_console_says_when_the_session_shown_has_ended(database_url):
+    with console_on_a_session(database_url) as (client, started, view):
+        assert client.post(f"/api/sessions/{started['id']}/end").status_code == 200
+        deadline = time.monotonic() + 10
+        while client.app.state.live.get(started["id"]) is not None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        view.refresh_choices()
+        assert view.current is None and f"session #{started['id']} has ended" in view.status.content

@@ -16,7 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from app.web import jobs, plans
 from app.web.deps import JobsDep, Live, Records, User
-from app.web.live import LiveSession, LiveSessions, Refused
+from app.web.live import LiveSession, LiveSessions
 from game.levels import Level, builtin_levels, parse_level
 from game.play_settings import AttemptS, PlaySettings, SettingsChange, attempt_level
 from game.profiles import BUILTIN_PROFILES, Profile, parse_profile
@@ -166,10 +166,8 @@ async def command(session_id: SessionId, user: User, live_sessions: Live, body: 
     store cannot record is 503 and changes nothing. REST and the sockets share the session's
     budget of commands (429 past it)."""
     live = own_live(live_sessions, user, session_id)
-    if not live.budget.allow():
-        raise Refused(f"too many commands (at most {live_sessions.limits.commands_per_second:g} a second for this session)", status=429)
     try:
-        events = await live_sessions.command(live, body)
+        events = await live_sessions.budgeted_command(live, body)
     except GameError as error:
         if type(error) is not GameError:
             raise
