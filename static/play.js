@@ -62,9 +62,15 @@
     $("closed-note").hidden = false;
   }
 
+  // at a table (the arm) the words are the arm's: the page says "the arm", a circle is a cup
+  const atTable = () => Boolean(state.info && state.info.level && state.info.level.body === "arm");
+  const pieceName = (item) => (item.kind === "target" ? "Star" : item.kind === "circle" && atTable() ? "Cup" : "Block");
+  const PLAY_AREA = "Drag a star or a block here. With the keyboard: N chooses a piece, the arrows move it, Delete takes it away.";
+
   function begin(info) {
     state.info = info;
     $("title").textContent = info.level.title || "Help the robot find the star";
+    canvas.setAttribute("aria-label", `${atTable() ? "The table, the arm on it." : "The play area."} ${PLAY_AREA}`);
     state.attemptS = Number(info.attempt_s || info.level.time_limit_s || 60);
     state.plan = info.plan || null;
     state.stickers.before = Math.max(Number(info.stickers || 0), state.stickers.before);
@@ -143,13 +149,13 @@
 
   // The records cannot be written (another program holds them, the disk is full): the robot
   // waits, and so does the page, calmly, with nothing to press, until the frames say it is over
-  const STORE_TEXT = "Just a moment… the robot is waiting.";
+  const storeText = () => `Just a moment… the ${atTable() ? "arm" : "robot"} is waiting.`;
   function storeWaits() {
     if (state.storeWait || state.closed || state.offline || state.transition) return;
     state.storeWait = true;
     dropDrag();  // the piece under the finger goes back: nothing can be placed until the wait is over
-    showNote(STORE_TEXT);
-    say(STORE_TEXT, false);
+    showNote(storeText());
+    say(storeText(), false);
     setEnabled(false);
   }
   function storeBack() {
@@ -398,7 +404,7 @@
     return answer;
   }
   // what a command that could not be done says (not the layout's "no": that is `refused`)
-  const failed = (answer) => (answer.error === "not connected" || state.offline ? OFFLINE_TEXT : answer.store ? STORE_TEXT : "Let's try that another way.");
+  const failed = (answer) => (answer.error === "not connected" || state.offline ? OFFLINE_TEXT : answer.store ? storeText() : "Let's try that another way.");
 
   function itemsNow() {
     const frameItems = state.frame ? state.frame.items : state.info.level.items.map((item, i) => ({ id: i + 1, ...item }));
@@ -582,7 +588,7 @@
       }
       return;
     }
-    if (!d.moved) { Sounds.say(d.kind === "target" ? "Star" : "Block"); return; } // a tap chooses the piece
+    if (!d.moved) { Sounds.say(pieceName(d.base)); return; } // a tap chooses the piece
     if (!inArena) { await removeItem(d.base); return; }
     const spot = free(d.base, x, y, d.id) ? [x, y] : freeSpots(d.base, [x, y], d.id).find(([px, py]) => Math.hypot(px - x, py - y) < 0.2);
     if (!spot) { Sounds.play("refuse"); return; }
@@ -594,7 +600,7 @@
     if (state.closed || state.offline || state.storeWait || !state.view) return;
     const view = state.view;
     const items = (state.frame ? state.frame.items : []).filter((i) => !i.collected);
-    const choose = (item) => { view.selected = item ? item.id : null; if (item) Sounds.say(item.kind === "target" ? "Star" : "Block"); };
+    const choose = (item) => { view.selected = item ? item.id : null; if (item) Sounds.say(pieceName(item)); };
     if (event.key === "n" || event.key === "N") {
       const index = items.findIndex((i) => i.id === view.selected);
       choose(items.length ? items[(index + 1) % items.length] : null);

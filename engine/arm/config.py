@@ -13,7 +13,10 @@ from engine.arm.senses import SenseModel
 from engine.boost import BoostParams
 from engine.params import TIMING, Param
 
-TUNING = Param("tuning", 10.0, 1.0, 30.0, doc="a sense's input width over its standard deviation (engine/arm/reach_field.py)")
+TUNING = Param(
+    "tuning", 10.0, 2.5, 30.0,
+    doc="a sense's input width over its standard deviation (engine/arm/reach_field.py); below 2.5 the narrowest input spans less than a cell",
+)
 HAND_SPEED = Param("hand_speed_m_s", 0.15, 0.02, 1.0, "m/s", doc="the servo's top palm speed")
 ARM: dict[str, Param] = {p.name: p for p in (TUNING, HAND_SPEED)}
 

@@ -4,8 +4,11 @@
 A sense's input is a Gaussian centred on its sample, as wide along azimuth and distance as the
 sense's standard deviation there times ``tuning`` (the same factor for both senses, so the field
 weighs each by 1/variance whatever the factor: for two equal Gaussians the summed input peaks at
-their precision-weighted mean, van Beers' model, per direction). The factor is 10: the narrowest
-standard deviation (0.23 cm) must span more than a cell.
+their precision-weighted mean, van Beers' model, per direction). The factor is 10: at the
+reach-integration target the narrowest standard deviation (0.40 cm) makes an input 4 cm wide,
+3 or more cells (2 degrees, 1.3 cm there, by 1 cm). Near full extension the proprioceptive SD
+falls to 0.08 cm, where an input would be narrower than a cell; no input is put there (the
+experiment's target is at (-0.20, 0.30) m, and the game's reach field has the visual input only).
 """
 
 from __future__ import annotations

@@ -31,6 +31,7 @@ from engine.arm.geometry import FOREARM_RADIUS_M, HAND_RADIUS_M, ArmGeometry
 from engine.boost import Boost, BoostParams
 from engine.cues import CUE_AMPLITUDE, CUE_WIDTH_DEG
 from engine.field import Field
+from engine.free_space import FreeSpaceParams
 from engine.simulation import FIELD_PRESETS
 
 FULL_TURN = FIELD_PRESETS["full-turn"]
@@ -40,8 +41,8 @@ FULL_TURN = FIELD_PRESETS["full-turn"]
 class SteeringParams:
     ray_aperture_deg: float = 22.5  # the hand's rays are 22.5 degrees apart: each ray stands for that cone
     hand_radius_m: float = HAND_RADIUS_M
-    depth: float = 10.0  # the e-puck's free-space depth: more than two cues, no peak forms there
-    edge_deg: float = 5.0  # one cell
+    depth: float = FreeSpaceParams().depth  # the e-puck's free-space depth: no peak forms there
+    edge_deg: float = FreeSpaceParams().edge_deg  # one cell
     boost: BoostParams = BoostParams()
 
 
@@ -50,7 +51,8 @@ def collision_half_width_deg(distance_m: float, radius_m: float, aperture_deg: f
     point) may not move: a hit ``distance_m`` beyond its surface, anywhere in the ray's cone of
     ``aperture_deg``, is touched by any motion within ``a/2 + asin(R / (R + d))`` of the ray,
     the part's collision cone. (The e-puck's Bicho range, ``atan(tan(a/2) + R / (R + d))``, is
-    narrower once d < R: with it the hand clipped the block's corners.)"""
+    narrower at every distance, the more so the nearer the hit (for the hand's rays: 28 against
+    31 degrees at d = 2R, 35 against 41 at d = R): with it the hand clipped the block's corners.)"""
     return 0.5 * aperture_deg + math.degrees(math.asin(radius_m / (radius_m + max(distance_m, 0.0))))
 
 

@@ -231,7 +231,7 @@ def test_each_rays_free_space_is_its_parts_collision_cone_mapped_to_the_palms_di
     forearm_deg = math.degrees(sum(joints))
     hand_ray = next(i for i, (f, a) in enumerate(SENSOR_RAYS) if f >= 1.0 and a == 0.0)  # straight ahead
     # a hit 1 cm beyond the hand's 4 cm: blocked within 11.25 + asin(0.04 / 0.05) = 64.4 degrees
-    # of the ray, free beyond (Bicho's range would be 44.5)
+    # of the ray, free beyond (Bicho's range would be 45.0)
     assert collision_half_width_deg(0.01, HAND_RADIUS_M, 22.5) == pytest.approx(11.25 + math.degrees(math.asin(0.8)))
     rays = tuple(0.01 if i == hand_ray else math.inf for i in range(len(SENSOR_RAYS)))
     dips = steering.obstacle_input(joints, rays)

@@ -117,6 +117,12 @@ def test_the_arm_reaches_for_the_toy_on_a_phone_and_a_desktop(server, session, n
         assert info["level"]["body"] == "arm" and info["arm"]["upper_m"] == 0.32
         title = page.locator("#title").text_content()
         assert title == "Grasp the toy" and "robot" not in title.lower()
+        assert page.locator("#arena").get_attribute("aria-label").startswith("The table, the arm on it.")
+        if not mobile:  # a click on the cup (a circle) names it a cup, not a block
+            cup = next(i for i in page.evaluate("window.bindbot.frame.items") if i["kind"] == "circle")
+            page.evaluate("Sounds.configure({...window.bindbot.settings, speech: true})")  # as the therapist may set it
+            page.mouse.click(*client_point(page, cup["x"], cup["y"]))
+            page.wait_for_function("window.bindbot.spoken.some(s => s.text === 'Cup')", timeout=5_000)
         frame = page.evaluate("window.bindbot.frame")
         assert frame["state"] == "ready"
         assert math.dist(frame["arm"]["elbow"], START_ELBOW) < 0.005 and math.dist(frame["arm"]["hand"], START_PALM) < 0.005
