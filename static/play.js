@@ -218,7 +218,7 @@
     if (card.open) card.close();
     const text = {
       abandoned: "Time for a rest. See you soon!",
-      server: "The game has stopped for now.",
+      server: "The game has stopped for now. Ask your grown-up for a new code.",  // a code dies with its server
     }[state.closed] || "All done. Thank you for playing!";
     showNote(text);
     say(text);
