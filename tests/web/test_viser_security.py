@@ -535,3 +535,35 @@ def test_wrong_tries_are_forgotten_when_the_connection_goes(app_server):
 
     client_id = run(scenario())
     assert console.attempts.connection_tries(client_id) == 0
+
+
+def test_a_fifth_console_of_one_therapist_is_refused_and_a_client_that_leaves_leaves_no_view(app_server):
+    """One therapist's many consoles slowed everyone's redraws (a review: 30 consoles, another
+    therapist's from 16 to 2 a second): at most MAX_CONSOLES_PER_THERAPIST unlock; one closed
+    frees its place, and its view goes with it."""
+    from app.web.viser_console import MAX_CONSOLES_PER_THERAPIST
+
+    console = app_server.app.state.console
+    token = app_server.login(THERAPIST).get("/api/me").json()["viser_token"]
+
+    async def scenario():
+        clients = []
+        for _ in range(MAX_CONSOLES_PER_THERAPIST):
+            client = await Client.open(viser_port(app_server))
+            await (await Lock.of(client)).try_token(token)
+            await client.gui("Live session", "GuiDropdownMessage")
+            clients.append(client)
+        extra = await Client.open(viser_port(app_server))
+        lock = await Lock.of(extra)
+        await lock.try_token(token)
+        await extra.until(lambda: any("consoles open already" in s for s in lock.said()), what="the refusal")
+        assert len(console.views) == MAX_CONSOLES_PER_THERAPIST
+        await clients.pop().close()
+        await extra.until(lambda: len(console.views) == MAX_CONSOLES_PER_THERAPIST - 1, what="the closed console's view dropped")
+        await lock.try_token(token)
+        await extra.gui("Live session", "GuiDropdownMessage")
+        assert len(console.views) == MAX_CONSOLES_PER_THERAPIST
+        for client in (*clients, extra):
+            await client.close()
+
+    run(scenario(), timeout=30)
