@@ -17,7 +17,10 @@ const Arena = (() => {
   // The arm at a table, seen from above (level.body "arm"): the right shoulder at (0, 0), +y
   // forward. Its segments' lengths and radii (m) come from the hello's "arm" (the engine's own
   // shapes); these are only the defaults.
-  const ARM = { upper_m: 0.32, forearm_m: 0.33, shoulder: [0, 0], upper_radius_m: 0.045, forearm_radius_m: 0.035, palm_radius_m: 0.04 };
+  const ARM = {
+    upper_m: 0.32, forearm_m: 0.33, shoulder: [0, 0], upper_radius_m: 0.045, forearm_radius_m: 0.035, palm_radius_m: 0.04,
+    shoulder_deg: [-20, 160], elbow_deg: [0, 145], grasp_clearance_m: 0.02,
+  };
   // the child's body at the table's near edge, as capsules {a, b, r}: the shoulders and the head
   const BODY = [
     { a: [-0.36, -0.11], b: [-0.04, -0.11], r: 0.1, part: "torso" },

@@ -426,6 +426,8 @@
     if (level.body === "arm") {
       const shapes = state.frame && state.frame.arm ? [...view.startShapes(), ...Arena.armShapes(view.armOf(state.frame), view.arm)] : view.startShapes();
       for (const c of shapes) if (Arena.segmentDistance(x, y, c) < c.r + CLEARANCE_M + mine + gap) return false;
+      if (item.kind === "target" && !graspPose(x, y)) return false;  // the joints stop the palm short of it
+      if (!graspRoom(item, x, y, ignoreId)) return false;
     } else {
       const robots = [level.start];
       if (state.frame && state.frame.robot) robots.push(state.frame.robot);
@@ -435,6 +437,36 @@
       if (other.id === ignoreId) continue;
       // apart as drawn, and far enough for each piece's own hit area of 48 px and more
       if (Math.hypot(x - other.x, y - other.y) < Math.max(mine + view.reach(other) + gap, 50 * view.metresPerPixel())) return false;
+    }
+    return true;
+  }
+
+  // The level's rules at a table, as the server keeps them (game/levels.py), from the hello's arm:
+  // the arm holding a toy at (x, y), or null where the joints' ranges (or the reach field's
+  // azimuths) stop the palm short of it
+  function graspPose(x, y) {
+    const arm = state.view.arm, l1 = arm.upper_m, l2 = arm.forearm_m, [sx, sy] = arm.shoulder;
+    const dx = x - sx, dy = y - sy, r = Math.hypot(dx, dy), rad = Math.PI / 180;
+    const c2 = (r * r - l1 * l1 - l2 * l2) / (2 * l1 * l2);
+    if (!(c2 >= -1 && c2 <= 1)) return null;
+    const q2 = Math.acos(c2), q1 = Math.atan2(dy, dx) - Math.atan2(l2 * Math.sin(q2), l1 + l2 * Math.cos(q2));
+    const [s0, s1] = arm.shoulder_deg, [e0, e1] = arm.elbow_deg, slack = 1e-9;
+    if (q1 < s0 * rad - slack || q1 > s1 * rad + slack || q2 < e0 * rad - slack || q2 > e1 * rad + slack) return null;
+    const azimuth = Math.atan2(dy, dx) / rad, azimuths = arm.azimuths_deg;
+    if (azimuths && (azimuth < azimuths[0] || azimuth > azimuths[azimuths.length - 1])) return null;
+    return { shoulder: arm.shoulder, elbow: [sx + l1 * Math.cos(q1), sy + l1 * Math.sin(q1)], hand: [x, y] };
+  }
+  // a piece's own size (not as drawn): a toy's or circle's radius, a box's half diagonal
+  const extent = (item) => (item.kind === "box" ? Math.hypot(item.width, item.height) / 2 : item.radius);
+  // room to grasp: the arm holding each toy keeps the grasp clearance off each block and cup
+  function graspRoom(item, x, y, ignoreId) {
+    const clear = state.view.arm.grasp_clearance_m, toy = item.kind === "target";
+    const others = itemsNow().filter((o) => o.id !== ignoreId && !o.collected && (o.kind === "target") !== toy);
+    for (const other of others) {
+      const pose = toy ? graspPose(x, y) : graspPose(other.x, other.y);
+      if (!pose) continue;
+      const [ox, oy, size] = toy ? [other.x, other.y, extent(other)] : [x, y, extent(item)];
+      for (const c of Arena.armShapes(pose, state.view.arm)) if (Arena.segmentDistance(ox, oy, c) < c.r + size + clear) return false;
     }
     return true;
   }

@@ -20,6 +20,7 @@ from engine.arm.agent import ArmAgent
 from engine.arm.body import ArmBody, ArmObservation
 from engine.arm.config import ArmConfig
 from engine.arm.geometry import FOREARM_RADIUS_M, HAND_RADIUS_M, START_DEG, UPPER_RADIUS_M
+from engine.arm.table import MIN_CLEARANCE_M as GRASP_CLEARANCE_M
 from engine.robot import Pose
 
 
@@ -158,6 +159,10 @@ class ArmSimulation:
             "forearm_radius_m": FOREARM_RADIUS_M,
             "palm_radius_m": HAND_RADIUS_M,
             "shoulder": [0.0, 0.0],
+            # the joints' ranges and the room a grasp needs: the child's page keeps the level's rules with them
+            "shoulder_deg": list(g.shoulder_deg),
+            "elbow_deg": list(g.elbow_deg),
+            "grasp_clearance_m": GRASP_CLEARANCE_M,
             "azimuths_deg": [float(a) for a in space.azimuths_deg()],
             "distances_m": [round(float(d), 4) for d in space.distances_m()],
             # the steering field's axis (the palm's directions on the table), sent once: frames carry only its values

@@ -169,6 +169,33 @@ def test_tap_placed_pieces_keep_off_the_arms_start_and_the_body(server, session)
         assert page.errors == []
 
 
+def test_tapped_blocks_find_room_at_a_table_of_five_toys_without_a_refusal(server, session):
+    """Five toys in an arc: every block tapped in is placed at once where the server takes it (the
+    page keeps the level's rules: no block within the grasp clearance of the arm holding a toy,
+    no toy the joints cannot reach). An outside review saw 6 of 6 taps say "no room" and 72
+    refusals in the record, the page not knowing the rules (53 refusals on the built-in level)."""
+    level = server.client.get("/api/levels/grasp-the-toy").json()
+    level = {**level, "name": "fan", "items": [{"kind": "target", "x": x, "y": y} for x, y in ((-0.35, 0.5), (-0.15, 0.6), (0.05, 0.62), (0.25, 0.55), (0.45, 0.4))]}
+    s = session(level=level, seed=2)
+    with child_page() as page:
+        open_play(page, server, s)
+        for count in range(6, 10):
+            page.click("#block")
+            page.wait_for_function(f"window.bindbot.frame.items.length === {count}", timeout=10_000)
+        assert "no room" not in page.inner_text("#say")
+    events = server.client.get(f"/api/sessions/{s['id']}").json()["events"]
+    assert [e for e in events if e["type"] == "refused"] == []
+    # and on the built-in level, three toys and three blocks tapped in: none refused either
+    s = session(seed=2)
+    with child_page() as page:
+        open_play(page, server, s)
+        for count, selector in enumerate(("#star", "#block", "#star", "#block", "#star", "#block"), start=3):
+            page.click(selector)
+            page.wait_for_function(f"window.bindbot.frame.items.length === {count}", timeout=10_000)
+    events = server.client.get(f"/api/sessions/{s['id']}").json()["events"]
+    assert [e["reason"] for e in events if e["type"] == "refused"] == []
+
+
 def drawn_with_and_without_the_fan(page, points) -> dict:
     """The canvas's colours at world points (m), drawn once with the fan off and once as set,
     in one go (no frame comes in between)."""
