@@ -181,6 +181,7 @@ class ConsoleView:
         # console's flood must not stall the other consoles' callbacks); at most a few wait
         self._commands = ThreadPoolExecutor(max_workers=1, thread_name_prefix="bindbot-console")
         self._waiting = 0
+        self._flush_queued = False  # a flush of the sliders waits already (never more than one)
         self._build_gui()
         client.scene.on_click()(self._on_click)
 
@@ -269,6 +270,24 @@ class ConsoleView:
     def _drop_tunes(self) -> None:
         with self._tunes_lock:
             self._tunes, self._tunes_for = {}, None
+
+    def submit_flush(self) -> None:
+        """Queue one flush of the sliders' moves (the redraw loop asks every round while they
+        are due; one waiting is enough, and it takes no command's place)."""
+        with self._tunes_lock:
+            if self._flush_queued:
+                return
+            self._flush_queued = True
+
+        def run() -> None:
+            with self._tunes_lock:
+                self._flush_queued = False
+            self.flush_tunes()
+
+        try:
+            self._commands.submit(run)
+        except RuntimeError:  # the console is closing
+            pass
 
     def submit(self, work: Callable[[], None]) -> None:
         """Run ``work`` on this console's command thread, after those waiting; past
@@ -383,10 +402,17 @@ class ConsoleView:
     def _ended(self, live: LiveSession) -> None:
         """The session shown has ended and no other is live: said, and the scene emptied (the
         next session shown draws it again)."""
-        why = CLOSED_REASONS.get(live.ended_because or "ended", "the session has ended")
-        self.status.content = f"*session #{live.id} has ended ({why}); no live session now*"
+        why = live.ended_because or "ended"
+        reason = "" if why == "ended" else f" ({CLOSED_REASONS.get(why, why)})"
+        self.status.content = f"*session #{live.id} has ended{reason}; no live session now*"
         for node in (*_all_nodes(self._nodes), *_all_nodes(self._arm_nodes)):
             node.visible = False
+        scene = self.client.scene
+        for name in ("/floor", "/walls/s", "/walls/n", "/walls/w", "/walls/e", *self._item_nodes):
+            scene.remove_by_name(name)
+        self._item_nodes = []
+        self._remove_arm_static()
+        self._drawn_layout = None
         self._drawn_body = ""  # the next frame switches the scene to its body again
 
     def close(self) -> None:
@@ -858,6 +884,7 @@ class ViserConsole:
         self._tokens_lock = threading.Lock()
         self.views: dict[int, ConsoleView] = {}  # client id -> its unlocked console
         self._views_lock = threading.Lock()
+        self._unlocking: dict[str, int] = {}  # therapist -> unlocks under way (their places reserved)
         self._stop = threading.Event()
         # what every client starts with (also a locked one): the default arena, nothing of a session
         position, look_at, fov = camera_for(DEFAULT_ARENA)
@@ -926,16 +953,21 @@ class ViserConsole:
                 else:
                     message.content = f"*wrong token* ({verdict.connection_tries} of {self.attempts.per_connection})"
                 return
-            with self._views_lock:
-                open_here = sum(view.owner == owner for view in self.views.values())
-            if open_here >= MAX_CONSOLES_PER_THERAPIST:  # one therapist cannot slow the others' consoles
-                message.content = f"*{owner} has {open_here} consoles open already: close one first*"
-                return
-            self.attempts.right(client.client_id)
-            self.guard.admit(client.client_id)
-            for handle in (note, box, unlock, message):
-                handle.remove()
-            self.unlock(client, owner)
+            with self._views_lock:  # counted and reserved at once: unlocks at the same moment cannot all pass
+                open_here = sum(view.owner == owner for view in self.views.values()) + self._unlocking.get(owner, 0)
+                if open_here >= MAX_CONSOLES_PER_THERAPIST:  # one therapist cannot slow the others' consoles
+                    message.content = f"*{owner} has {open_here} consoles open already: close one first*"
+                    return
+                self._unlocking[owner] = self._unlocking.get(owner, 0) + 1
+            try:
+                self.attempts.right(client.client_id)
+                self.guard.admit(client.client_id)
+                for handle in (note, box, unlock, message):
+                    handle.remove()
+                self.unlock(client, owner)
+            finally:
+                with self._views_lock:
+                    self._unlocking[owner] -= 1
 
         unlock.on_click(try_unlock)
         box.on_update(typed)
@@ -995,7 +1027,7 @@ class ViserConsole:
                     continue
                 try:
                     if view.tunes_due():  # sent beside the drawing: a slow store must not stall it
-                        view.submit(view.flush_tunes)
+                        view.submit_flush()
                     view.refresh_choices()
                     view.draw()
                 except Exception:  # a session ending mid-draw, a client leaving: next round

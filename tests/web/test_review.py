@@ -365,3 +365,27 @@ def test_the_console_says_when_the_session_shown_has_ended(database_url):
             time.sleep(0.05)
         view.refresh_choices()
         assert view.current is None and f"session #{started['id']} has ended" in view.status.content
+
+
+def test_a_slow_command_and_a_moved_slider_never_crowd_out_stop(database_url):
+    """A review paused the engine worker while a slider was due: the redraw loop queued a flush
+    every round, filled the console's 8 places, and the therapist's Stop was dropped. At most
+    one flush waits, and it takes no command's place."""
+    import threading
+
+    with console_on_a_session(database_url) as (client, started, view):
+        view._command({"go": True})
+        view.wait_idle()
+        held = threading.Event()
+        view.submit(held.wait)  # the one in flight, slow
+        view.visual.value = 1.0
+        time.sleep(0.3)
+        for _ in range(40):  # the redraw loop, 20 times a second for 2 s
+            assert view.tunes_due()
+            view.submit_flush()
+        view._command({"stop": True})
+        assert "too many" not in view.notice.content
+        held.set()
+        view.wait_idle()
+        assert ask(client, started["id"], "snapshot")["state"] == "stopped"
+        assert ask(client, started["id"], "describe")["profile"]["visual_delay_s"] == 1.0

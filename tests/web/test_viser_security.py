@@ -567,3 +567,23 @@ def test_a_fifth_console_of_one_therapist_is_refused_and_a_client_that_leaves_le
             await client.close()
 
     run(scenario(), timeout=30)
+
+
+def test_unlocks_at_the_same_moment_cannot_pass_the_consoles_cap_together(app_server):
+    """A review unlocked 10 connections at once and got 8 to 10 consoles past the cap of 4: the
+    count and the place are now taken under one lock."""
+    from app.web.viser_console import MAX_CONSOLES_PER_THERAPIST
+
+    console = app_server.app.state.console
+    token = app_server.login(THERAPIST).get("/api/me").json()["viser_token"]
+
+    async def scenario():
+        clients = [await Client.open(viser_port(app_server)) for _ in range(10)]
+        locks = [await Lock.of(client) for client in clients]
+        await asyncio.gather(*(lock.try_token(token) for lock in locks))
+        await clients[0].until(lambda: sum(any("consoles open already" in s for s in lock.said()) for lock in locks) == 10 - MAX_CONSOLES_PER_THERAPIST, timeout=15, what="the refusals")
+        assert len(console.views) == MAX_CONSOLES_PER_THERAPIST
+        for client in clients:
+            await client.close()
+
+    run(scenario(), timeout=40)
