@@ -82,10 +82,12 @@ What ``lock_down`` makes hold, and the viser internals it hooks (line numbers: v
 6. **Names, numbers and deadlines.** Every request (the page and the handshake) whose ``Host``
    names no host of ``allowed_hosts`` gets HTTP 400 (a page on a DNS-rebound name reaches
    nothing); the page's responses forbid framing (``X-Frame-Options: DENY``, CSP
-   ``frame-ancestors 'none'``). A handshake past ``max_connections`` open connections, or past
-   ``max_per_address`` from one address, gets HTTP 503: the console's sockets cannot use up the
-   process's file descriptors. A connection the app has not ``admit``-ted within ``admit_within_s``
-   of its handshake (no right token) is closed (1008).
+   ``frame-ancestors 'none'``). A TCP connection accepted past ``max_connections`` open ones, or
+   past ``max_per_address`` from its address, is closed at once, before it sends anything
+   (``Server.start_connection_handler``, called from ``ServerConnection.connection_made``,
+   ``websockets/asyncio/server.py:225``): the console cannot use up the process's file
+   descriptors, whether its connections handshake or not. A connection the app has not
+   ``admit``-ted within ``admit_within_s`` of its handshake (no right token) is closed (1008).
 
 7. **Malformed messages close the client.** A GUI update whose value is not of its element's
    kind (a bool or a string for a slider's number: viser would cast it with ``type(old)(new)``),
@@ -193,6 +195,7 @@ class Guard:
         self._admitted: set[int] = set()
         self._deadlines: dict[int, asyncio.Task] = {}  # on viser's loop only
         self._malformed_logged_at = 0.0
+        self._full_logged_at = 0.0
         self._websock = server._websock_server
         self._loop: asyncio.AbstractEventLoop = self._websock._background_event_loop  # type: ignore
         self._lock = threading.Lock()
@@ -207,7 +210,7 @@ class Guard:
         self.refused_hosts = 0
         """Requests answered 400 (a Host not allowed)."""
         self.refused_full = 0
-        """Handshakes answered 503 (too many connections)."""
+        """Connections closed as they were accepted (too many open)."""
         self.closed_malformed = 0
         """Clients closed for a malformed message."""
 
@@ -272,7 +275,7 @@ class Guard:
                 protocol.max_fragment_size = self.max_message_bytes
             refused = self._check_host(connection, request)
             if refused is None and _wants_websocket(request):
-                refused = self._check_origin(connection, request) or self._check_room(connection)
+                refused = self._check_origin(connection, request)
             if refused is not None:
                 return refused
             response = original(connection, request) if original is not None else None
@@ -296,20 +299,30 @@ class Guard:
             self.refused_hosts += 1
         return connection.respond(http.HTTPStatus.BAD_REQUEST, "unknown Host: this server answers only to its own names\n")
 
-    def _check_room(self, connection: Any) -> Response | None:
-        """503 past max_connections open connections, or max_per_address from this one's address
-        (counted over websockets' open connections, this one included)."""
-        open_now = list(self._ws_server.handlers) if self._ws_server is not None else []
-        peer = _peer_ip(connection)
-        full = self.max_connections is not None and len(open_now) > self.max_connections
-        if not full and self.max_per_address is not None and peer is not None:
-            full = sum(_peer_ip(other) == peer for other in open_now) > self.max_per_address
-        if not full:
-            return None
-        with self._lock:
-            self.refused_full += 1
-        log.warning("viser handshake refused: too many connections (from %s)", peer)
-        return connection.respond(http.HTTPStatus.SERVICE_UNAVAILABLE, "too many console connections\n")
+    def _start_connection(self, original: Callable) -> Callable:
+        """Every accepted TCP connection, before it has sent anything: past max_connections
+        open ones, or max_per_address from its address (this one included), it is closed at once
+        (a connection that never sends a request would otherwise hold its descriptor for
+        websockets' 10 s opening timeout, and be opened again)."""
+
+        def start_connection_handler(connection: Any) -> None:
+            original(connection)
+            open_now = list(self._ws_server.handlers)
+            peer = _peer_ip(connection)
+            full = self.max_connections is not None and len(open_now) > self.max_connections
+            if not full and self.max_per_address is not None and peer is not None:
+                full = sum(_peer_ip(other) == peer for other in open_now) > self.max_per_address
+            if full:
+                with self._lock:
+                    self.refused_full += 1
+                    now = time.monotonic()
+                    say, self._full_logged_at = now - self._full_logged_at >= 1.0, now
+                if say:
+                    log.warning("viser connection refused: too many connections (from %s)", peer)
+                connection.transport.abort()  # its handler sees the connection lost and ends
+
+        start_connection_handler.__wrapped__ = original  # type: ignore[attr-defined]
+        return start_connection_handler
 
     def _check_origin(self, connection: Any, request: Request) -> Response | None:
         origins = request.headers.get_all("Origin")
@@ -534,6 +547,8 @@ def lock_down(
         ws_server = _find_websockets_server(websock, loop)
         guard._ws_server = ws_server
         ws_server.process_request = guard._process_request(ws_server.process_request)
+        if max_connections is not None or max_per_address is not None:
+            ws_server.start_connection_handler = guard._start_connection(ws_server.start_connection_handler)
         for message_type in SHARE_MESSAGES:
             websock._incoming_handlers.pop(message_type, None)
         dispatch = guard._filter_dispatch(websock._handle_incoming_message, count=True, handlers=websock._incoming_handlers)

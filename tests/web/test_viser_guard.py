@@ -516,27 +516,43 @@ def test_a_rebound_host_gets_400_on_the_page_and_the_handshake_and_the_page_is_n
     assert guard.refused_hosts == 2
 
 
-def test_handshakes_past_the_caps_get_503_and_room_comes_back(bare_server):
-    """An outside review held 1080 bare console sockets open and the web game ran out of file
-    descriptors: the console's connections are capped, in all and per address."""
+def test_connections_past_the_caps_are_closed_as_accepted_whether_they_handshake_or_not(bare_server):
+    """Reviews held 1080 console sockets open (then 1200 that never sent a request) and the web
+    game ran out of file descriptors: the console's connections are capped as they are
+    accepted, in all and per address, handshaken or not."""
     guard = lock_down(bare_server, allowed_origins=same_origin(), max_connections=5, max_per_address=3)
     port = bare_server.get_port()
 
+    def bare() -> socket.socket:
+        return socket.create_connection(("127.0.0.1", port), timeout=3)  # sends nothing
+
+    async def refused() -> None:
+        with pytest.raises((websockets.exceptions.InvalidMessage, websockets.exceptions.ConnectionClosed, OSError, EOFError)):
+            async with connect(port) as ws:
+                await read_replay(ws)
+
     async def scenario():
-        held = [await connect(port).__aenter__() for _ in range(3)]
-        with pytest.raises(websockets.exceptions.InvalidStatus) as full:
-            async with connect(port):
-                pass
-        assert full.value.response.status_code == 503
-        await held.pop().close()
-        await asyncio.sleep(0.1)
+        silent = [bare() for _ in range(3)]  # the address's three places, taken by bare sockets
+        await asyncio.sleep(0.2)
+        extra = bare()  # a fourth: closed by the server at once, its descriptor freed
+        assert extra.recv(1) == b""
+        extra.close()
+        await refused()
+        silent.pop().close()
+        await asyncio.sleep(0.2)
         async with connect(port) as ws:  # room again
             await read_replay(ws)
+            await refused()  # (two bare ones and this one: the address is full again)
+        for sock in silent:
+            sock.close()
+        await asyncio.sleep(0.2)
+        held = [await connect(port).__aenter__() for _ in range(3)]
+        await refused()
         for ws in held:
             await ws.close()
 
     asyncio.run(scenario())
-    assert guard.refused_full == 1
+    assert guard.refused_full == 4
 
 
 def test_a_connection_not_admitted_in_time_is_closed_an_admitted_one_stays(bare_server):
