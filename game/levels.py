@@ -38,6 +38,10 @@ DATA_DIR = Path(__file__).resolve().parent / "data"
 LEVELS_DIR = DATA_DIR / "levels"
 
 MAX_TARGETS = 5
+# The level rules' version: 1 before the arm's reach and grasp-room rules (2026-12-16), 2 since.
+# A level (and so every session's record) says which it was made and played under, so a record
+# replays under its own rules; anything new is made under the current ones.
+RULES = 2
 MAX_OBSTACLES = 30
 ROBOT_RADIUS_M = EPuckParams().body_radius
 # Space kept free around the robot when something is placed: a centimetre, so an item never
@@ -121,6 +125,10 @@ class Level(Strict):
     items: Annotated[list[Item], Field(max_length=MAX_TARGETS + MAX_OBSTACLES)] = []
     goal: Literal["any", "all"] = Field("any", description="reach any one target, or collect all of them")
     time_limit_s: bounded(1.0, 600.0, "s") = 60.0
+    rules: int = Field(
+        RULES, ge=1, le=RULES,
+        description="the level rules' version it was made under (1: before the arm's reach and grasp-room rules); a new level takes the current one",
+    )
     star_time_s: bounded(0.5, 600.0, "s") | None = Field(
         None, description="reach the goal within this for the 'quick' star; default half the time limit"
     )
@@ -142,14 +150,14 @@ class Level(Strict):
             if not (tx0 <= a.xmin and a.xmax <= tx1 and ty0 <= a.ymin and a.ymax <= ty1):
                 raise ValueError(f"arena: an arm's arena must lie on the table, x {tx0:g}..{tx1:g}, y {ty0:g}..{ty1:g} m")
             x, y, heading = arm_start_pose()
-            turned = abs((self.start.heading_deg - heading + 180.0) % 360.0 - 180.0)
+            turned = abs((self.start.heading_deg - heading + 180.0) % 360.0 - 180.0) if self.rules >= 2 else 0.0
             if math.hypot(self.start.x - x, self.start.y - y) > 1e-3 or turned > 0.01:
                 raise ValueError(
                     f"start: an arm starts with its palm at ({x:g}, {y:g}), its forearm at {heading:g} degrees (its start posture); leave start out"
                 )
             geometry = ArmGeometry()
             q1, q2 = (math.radians(v) for v in ARM_START_DEG)
-            for part, (px, py) in (("shoulder", (0.0, 0.0)), ("elbow", geometry.elbow(q1)), ("palm", geometry.hand(q1, q2))):
+            for part, (px, py) in (("shoulder", (0.0, 0.0)), ("elbow", geometry.elbow(q1)), ("palm", geometry.hand(q1, q2)))[: 3 if self.rules >= 2 else 0]:
                 if not (a.xmin <= px <= a.xmax and a.ymin <= py <= a.ymax):
                     raise ValueError(
                         f"arena: the arm's {part} at its start ({px:.3g}, {py:.3g}) must lie on it ({a.describe()}): the table is seen with the arm on it"
@@ -218,7 +226,7 @@ def arm_start_pose() -> tuple[float, float, float]:
     return (round(x, 4), round(y, 4), round(math.degrees(q1 + q2), 2))
 
 
-def _check_off_the_arm(item: AnyItem, palm: tuple[float, float] | None) -> None:
+def _check_off_the_arm(item: AnyItem, palm: tuple[float, float] | None, rules: int) -> None:
     """An arm level's rules: nothing on the arm (at its start, or where it is now), and a toy
     the palm can be put on (so that the child's toy is one the hand can grasp)."""
     geometry = ArmGeometry()
@@ -241,7 +249,7 @@ def _check_off_the_arm(item: AnyItem, palm: tuple[float, float] | None) -> None:
                 f"{where}: {azimuth:.0f} degrees round the shoulder (0, 0), 90 straight ahead; put it within {first:g}..{last:g} degrees"
             )
         gap = geometry.reach_gap(item.x, item.y)
-        if gap > 1e-3:
+        if gap > 1e-3 and rules >= 2:
             low, high = geometry.shoulder_deg
             raise LayoutError(
                 f"{where}: the shoulder turns {low:g}..{high:g} degrees, so the palm gets no nearer than {gap * 100:.1f} cm; put it more in front of the shoulder"
@@ -274,6 +282,7 @@ class Layout:
         self.arena = level.arena
         self.start = level.start
         self.body = level.body
+        self.rules = level.rules
         self.items: dict[int, AnyItem] = {}
         self.next_id = 1
         start = level.start
@@ -306,7 +315,7 @@ class Layout:
         if not _inside_arena(item, self.arena):
             raise LayoutError(f"{describe_item(item)} reaches outside the arena ({self.arena.describe()})")
         if self.body == "arm":
-            _check_off_the_arm(item, robot_xy)
+            _check_off_the_arm(item, robot_xy, self.rules)
         else:
             robots = [("the robot's start", self.start.x, self.start.y)]
             if robot_xy is not None:
@@ -336,7 +345,7 @@ class Layout:
                     raise LayoutError(
                         f"{describe_item(item)} would cover target {i}; {self._who} could never reach it"
                     )
-        if self.body == "arm":
+        if self.body == "arm" and self.rules >= 2:
             for i, other in others:
                 if (item.kind == "target") != (other.kind == "target"):
                     _check_grasp_room(item, other, i)
@@ -445,7 +454,8 @@ def builtin_level(name: str) -> Level:
 
 
 def parse_level(data: Any, root: str = "level") -> Level:
-    """A built-in level's name or a level as a JSON object; errors are one-line GameErrors."""
+    """A built-in level's name or a level as a JSON object, made under the current rules;
+    errors are one-line GameErrors."""
     if isinstance(data, Level):
         return data
     if isinstance(data, str):
@@ -453,4 +463,25 @@ def parse_level(data: Any, root: str = "level") -> Level:
             return builtin_level(data)
         except GameError as error:
             raise GameError(str(error).replace("level:", f"{root}:", 1)) from None
+    if isinstance(data, dict) and data.get("rules", RULES) != RULES:
+        raise GameError(f"{root}.rules: a level is made under the current rules ({RULES}); leave rules out")
     return validate(Level, data, root)
+
+
+def recorded_level(data: Any, root: str = "level") -> Level:
+    """A level as a record or the store kept it: under the rules it says, and one kept before
+    levels said so under the first (so an old record replays as it was played)."""
+    if isinstance(data, dict) and "rules" not in data:
+        data = {**data, "rules": 1}
+    return validate(Level, data, root)
+
+
+def under_current_rules(level: Level, root: str = "level") -> Level:
+    """``level`` for a new session: the current rules, or a GameError naming what they refuse
+    (a level kept from before them; it needs an edit)."""
+    if level.rules == RULES:
+        return level
+    try:
+        return validate(Level, {**level.to_json(), "rules": RULES}, root)
+    except GameError as error:
+        raise GameError(f"{error} (the level was made before the current level rules: edit it)") from None

@@ -12,7 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 from game.commands import Command, TimedCommand
-from game.levels import Level, parse_level
+from game.levels import Level, recorded_level
 from game.profiles import Profile, parse_profile
 from game.script import step_of
 from game.session import PlayResult, PlaySession, Recorder
@@ -54,7 +54,7 @@ def replay_record(record: dict[str, Any]) -> PlayResult:
     """Replay a stored session as ``Store.export_session`` gives it (its ``replay`` part)."""
     try:
         spec = record["replay"]
-        level = parse_level(spec["level"], "replay.level")
+        level = recorded_level(spec["level"], "replay.level")
         profile = parse_profile(spec["profile"], "replay.profile")
         return replay(level, profile, int(spec["seed"]), spec["timeline"], int(spec["steps"]))
     except KeyError as error:

@@ -12,7 +12,7 @@ from typing import Any
 from sqlalchemy import ColumnElement, func, select
 from sqlalchemy.orm import Session
 
-from game.levels import Level
+from game.levels import Level, recorded_level
 from game.profiles import Profile
 from game.session import Event
 from game.store.models import (
@@ -157,7 +157,7 @@ def load_level(db: Session, name: str, therapist: Therapist | None = None) -> Le
     record = db.scalar(select(LevelRecord).where(LevelRecord.name == name, _owned_by(LevelRecord, therapist)))
     if record is None:
         raise NotFound(f"no stored level {name!r}")
-    return Level.model_validate(record.definition)
+    return recorded_level(record.definition, f"level {record.name!r}")
 
 
 def _owned_by(

@@ -180,3 +180,30 @@ def test_an_arm_level_lies_on_the_table_and_starts_from_the_arms_posture():
         parse_level({**level, "arena": {"xmin": -0.2, "ymin": 0.1, "xmax": 0.15, "ymax": 0.7}, "items": []})
     without = {key: value for key, value in level.items() if key != "start"}
     assert parse_level(without).start == builtin_level("grasp-the-toy").start  # the palm's start
+
+
+def test_a_record_made_before_the_arm_rules_replays_as_it_was_played():
+    """A level or a record kept before the arm's reach and grasp-room rules (no "rules" in its
+    level) replays under the rules it was played under: a toy past the shoulder's range and a
+    block placed against it, both taken then and refused now, are taken again, float for float.
+    (A re-attack found such records failing to replay, or replaying to another outcome.)"""
+    from game.levels import RULES, recorded_level
+    from game.replay import replay, replay_record
+
+    old = {key: value for key, value in builtin_level("grasp-the-toy").to_json().items() if key != "rules"}
+    old["items"] = [{"kind": "target", "x": 0.3, "y": 0.1, "radius": 0.03}]
+    with pytest.raises(GameError, match="shoulder turns"):
+        parse_level(old)  # a new level is made under today's rules
+    with pytest.raises(GameError, match="rules: a level is made under the current rules"):
+        parse_level({**old, "rules": 1})  # and cannot ask for the old ones
+    level = recorded_level(old)
+    assert level.rules == 1 and RULES == 2
+    timeline = [{"t": 0.0, "place": {"kind": "box", "x": 0.3, "y": 0.17}}, {"t": 0.0, "go": True}]
+    played = replay(level, BUILTIN_PROFILES["typical"], 1, timeline, 150)
+    assert not [e for e in played.events if e["type"] == "refused"]  # taken, as it was then
+    again = replay_record({"replay": {"level": old, "profile": "typical", "seed": 1, "timeline": timeline, "steps": 150}})
+    assert np.array_equal(np.asarray(played.trajectory), np.asarray(again.trajectory))
+    # today's rules refuse that block
+    session = PlaySession(parse_level({**old, "items": [{"kind": "target", "x": -0.05, "y": 0.57}]}), BUILTIN_PROFILES["typical"], 1)
+    (event,) = session.apply({"place": {"kind": "box", "x": -0.05, "y": 0.605}})
+    assert event.type == "refused"

@@ -366,3 +366,20 @@ def test_compare_on_a_sessions_layout(app, ana):
         assert _compare(ben, session=99999).status_code == 404
     finally:
         ben.close()
+
+
+def test_a_level_kept_from_before_the_arm_rules_opens_and_starting_it_says_to_edit_it(ana):
+    """A therapist's level saved before the arm's reach rule (its toy past the shoulder's range)
+    was a 500 to open and reset the connection to start: it opens as kept, and a new session on
+    it is a 422 naming the rule and asking for an edit; nothing starts."""
+    from game.levels import builtin_level, recorded_level
+
+    old = {key: value for key, value in builtin_level("grasp-the-toy").to_json().items() if key != "rules"}
+    old = {**old, "name": "old-arm", "items": [{"kind": "target", "x": 0.45, "y": 0.1}]}
+    ana.app.state.store.save_level(recorded_level(old), therapist="ana")
+    shown = ana.get("/api/levels/old-arm")
+    assert shown.status_code == 200 and shown.json()["rules"] == 1
+    started = ana.post("/api/sessions", json={"level": "old-arm"})
+    assert started.status_code == 422, started.text
+    assert "shoulder turns" in started.text and "edit it" in started.text
+    assert ana.get("/api/sessions/live").json() == []  # nothing started

@@ -21,7 +21,7 @@ from app.web.deps import JobsDep, Live, Records, User
 from app.web.routes.sessions import Ref, find_level, resolve_profile
 from engine.arm.geometry import ArmGeometry
 from game.commands import TimedCommand
-from game.levels import Layout, Level, item_json, parse_level
+from game.levels import Layout, Level, item_json, parse_level, recorded_level
 from game.profiles import Profile
 from game.session import PlayResult, collected_on_the_way
 from game.store import TherapistStore
@@ -45,7 +45,7 @@ def recorded_layout(records: TherapistStore, session_id: int) -> Level:
     """The level with a finished session's layout as it ended: the recorded place/move/remove,
     in order. Only your own session (anyone else's is 404, like one that does not exist)."""
     spec = records.export_session(session_id)["replay"]
-    level = parse_level(spec["level"], "session.level")
+    level = recorded_level(spec["level"], "session.level")
     layout = Layout(level)
     for index, entry in enumerate(spec["timeline"]):
         layout.apply(validate(TimedCommand, entry, f"session.timeline[{index}]"))

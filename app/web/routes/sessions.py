@@ -17,7 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from app.web import jobs, plans
 from app.web.deps import JobsDep, Live, Records, User
 from app.web.live import LiveSession, LiveSessions
-from game.levels import Level, builtin_levels, parse_level
+from game.levels import Level, builtin_levels, parse_level, under_current_rules
 from game.play_settings import AttemptS, PlaySettings, SettingsChange, attempt_level
 from game.profiles import BUILTIN_PROFILES, Profile, parse_profile
 from game.store import NotFound, TherapistStore
@@ -69,7 +69,7 @@ def find_level(records: TherapistStore, ref: str | dict[str, Any], where: str) -
     if ref in builtin_levels():
         return builtin_levels()[ref]
     try:
-        return records.load_level(ref)
+        return under_current_rules(records.load_level(ref), where)
     except NotFound:
         raise GameError(f"{where}: unknown level {ref!r} (built-ins: {', '.join(builtin_levels())}, or one of yours)") from None
 
