@@ -454,8 +454,8 @@ def builtin_level(name: str) -> Level:
 
 
 def parse_level(data: Any, root: str = "level") -> Level:
-    """A built-in level's name or a level as a JSON object, made under the current rules;
-    errors are one-line GameErrors."""
+    """A built-in level's name or a level as a JSON object, made under the current rules (a
+    ``rules`` it gives is replaced: it cannot ask for older ones); errors are one-line GameErrors."""
     if isinstance(data, Level):
         return data
     if isinstance(data, str):
@@ -463,8 +463,8 @@ def parse_level(data: Any, root: str = "level") -> Level:
             return builtin_level(data)
         except GameError as error:
             raise GameError(str(error).replace("level:", f"{root}:", 1)) from None
-    if isinstance(data, dict) and data.get("rules", RULES) != RULES:
-        raise GameError(f"{root}.rules: a level is made under the current rules ({RULES}); leave rules out")
+    if isinstance(data, dict) and "rules" in data:  # a level fetched and sent back: made anew, under today's
+        data = {**data, "rules": RULES}
     return validate(Level, data, root)
 
 

@@ -35,7 +35,7 @@ from engine.arm.simulation import ArmSimulation
 from engine.scene import Scene, Start
 from engine.simulation import Simulation
 from game.commands import Command, parse_command
-from game.levels import BoxItem, CircleItem, Layout, LayoutError, Level, TargetItem, item_json
+from game.levels import MAX_OBSTACLES, MAX_TARGETS, BoxItem, CircleItem, Layout, LayoutError, Level, TargetItem, item_json
 from game.profiles import Profile
 from game.scoring import Score, best, score_attempt
 from game.validation import GameError
@@ -459,6 +459,7 @@ class PlaySession:
             "dt_s": self.dt,
             "field_angles_deg": [float(a) for a in self.sim.space.angles_deg],
             "body": self.level.body,
+            "max_items": {"targets": MAX_TARGETS, "obstacles": MAX_OBSTACLES},  # the pages need not try past them
             **({"arm": self.sim.describe_arm()} if isinstance(self.sim, ArmSimulation) else {}),
         }
 

@@ -461,7 +461,8 @@
   // room to grasp: the arm holding each toy keeps the grasp clearance off each block and cup
   function graspRoom(item, x, y, ignoreId) {
     const clear = state.view.arm.grasp_clearance_m, toy = item.kind === "target";
-    const others = itemsNow().filter((o) => o.id !== ignoreId && !o.collected && (o.kind === "target") !== toy);
+    // (a collected toy too: it comes back on a reset, and the server keeps it in the layout)
+    const others = itemsNow().filter((o) => o.id !== ignoreId && (o.kind === "target") !== toy);
     for (const other of others) {
       const pose = toy ? graspPose(x, y) : graspPose(other.x, other.y);
       if (!pose) continue;
@@ -496,6 +497,12 @@
   }
 
   async function placeAt(kind, spots, { focusArena = false } = {}) {
+    const star = kind === "target", most = state.info.max_items;
+    if (most && itemsNow().filter((i) => (i.kind === "target") === star).length >= (star ? most.targets : most.obstacles)) {
+      Sounds.play("refuse");  // the level's own limit: no spot is tried, none refused
+      say(star ? "There are enough stars already." : "There are enough blocks already.");
+      return false;
+    }
     for (const [x, y] of spots.slice(0, 12)) {
       const answer = await trySend(placeCommand(kind, x, y));
       if (answer.type === "error") { say(failed(answer), false); return false; }  // not connected, or the records cannot be written

@@ -48,7 +48,7 @@ def child_description(described: dict[str, Any]) -> dict[str, Any]:
     """The hello a play code gets: the level without its description (a therapist's notes), the
     field's axis and dt (and, for the arm at a table, its segments and field axes); no profile."""
     level = {key: value for key, value in described["level"].items() if key != "description"}
-    hello = {"level": level, "field_angles_deg": described["field_angles_deg"], "dt_s": described["dt_s"]}
+    hello = {"level": level, "field_angles_deg": described["field_angles_deg"], "dt_s": described["dt_s"], "max_items": described["max_items"]}
     if "arm" in described:
         hello["arm"] = described["arm"]
     return hello

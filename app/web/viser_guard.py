@@ -319,7 +319,10 @@ class Guard:
                     say, self._full_logged_at = now - self._full_logged_at >= 1.0, now
                 if say:
                     log.warning("viser connection refused: too many connections (from %s)", peer)
-                connection.transport.abort()  # its handler sees the connection lost and ends
+                # one line that says why (a browser's console shows it), then closed: its handler
+                # sees the connection lost and ends
+                connection.transport.write(b"HTTP/1.1 503 Service Unavailable\r\nContent-Length: 29\r\nConnection: close\r\n\r\ntoo many console connections\n")
+                connection.transport.close()
 
         start_connection_handler.__wrapped__ = original  # type: ignore[attr-defined]
         return start_connection_handler

@@ -194,8 +194,9 @@ def test_a_record_made_before_the_arm_rules_replays_as_it_was_played():
     old["items"] = [{"kind": "target", "x": 0.3, "y": 0.1, "radius": 0.03}]
     with pytest.raises(GameError, match="shoulder turns"):
         parse_level(old)  # a new level is made under today's rules
-    with pytest.raises(GameError, match="rules: a level is made under the current rules"):
-        parse_level({**old, "rules": 1})  # and cannot ask for the old ones
+    with pytest.raises(GameError, match="shoulder turns"):
+        parse_level({**old, "rules": 1})  # and cannot ask for the old ones (a fetched level sent back is made anew)
+    assert parse_level({**old, "rules": 1, "items": []}).rules == RULES
     level = recorded_level(old)
     assert level.rules == 1 and RULES == 2
     timeline = [{"t": 0.0, "place": {"kind": "box", "x": 0.3, "y": 0.17}}, {"t": 0.0, "go": True}]

@@ -183,6 +183,8 @@ def test_tapped_blocks_find_room_at_a_table_of_five_toys_without_a_refusal(serve
             page.click("#block")
             page.wait_for_function(f"window.bindbot.frame.items.length === {count}", timeout=10_000)
         assert "no room" not in page.inner_text("#say")
+        page.click("#star")  # a sixth toy: the level's limit is five, said at once, nothing tried
+        page.wait_for_function("document.getElementById('say').textContent.includes('enough stars')", timeout=5_000)
     events = server.client.get(f"/api/sessions/{s['id']}").json()["events"]
     assert [e for e in events if e["type"] == "refused"] == []
     # and on the built-in level, three toys and three blocks tapped in: none refused either

@@ -527,15 +527,18 @@ def test_connections_past_the_caps_are_closed_as_accepted_whether_they_handshake
         return socket.create_connection(("127.0.0.1", port), timeout=3)  # sends nothing
 
     async def refused() -> None:
-        with pytest.raises((websockets.exceptions.InvalidMessage, websockets.exceptions.ConnectionClosed, OSError, EOFError)):
+        with pytest.raises((websockets.exceptions.InvalidStatus, websockets.exceptions.InvalidMessage, websockets.exceptions.ConnectionClosed, OSError, EOFError)):
             async with connect(port) as ws:
                 await read_replay(ws)
 
     async def scenario():
         silent = [bare() for _ in range(3)]  # the address's three places, taken by bare sockets
         await asyncio.sleep(0.2)
-        extra = bare()  # a fourth: closed by the server at once, its descriptor freed
-        assert extra.recv(1) == b""
+        extra = bare()  # a fourth: told why and closed by the server at once, its descriptor freed
+        said = b""
+        while chunk := extra.recv(1024):
+            said += chunk
+        assert said.startswith(b"HTTP/1.1 503") and b"too many console connections" in said
         extra.close()
         await refused()
         silent.pop().close()
