@@ -227,6 +227,8 @@ class RecordWriter:
     def _done(self, batch: _Batch, error: BaseException | None) -> None:
         with self._lock:
             self._waiting -= len(batch.writes)
+        if not batch.future.set_running_or_notify_cancel():
+            return  # its waiter gave up (a server stopping: asyncio cancels what it awaited); nobody to tell
         if error is None:
             batch.future.set_result(None)
         else:

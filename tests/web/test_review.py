@@ -389,3 +389,36 @@ def test_a_slow_command_and_a_moved_slider_never_crowd_out_stop(database_url):
         view.wait_idle()
         assert ask(client, started["id"], "snapshot")["state"] == "stopped"
         assert ask(client, started["id"], "describe")["profile"]["visual_delay_s"] == 1.0
+
+
+def test_a_write_whose_waiter_gave_up_is_written_and_the_writer_goes_on(tmp_path):
+    """A second Ctrl-C cancels what the server was awaiting, a write's future among them: the
+    writer then set a cancelled future's result and its thread died with a traceback (a fresh
+    clone's make test caught it). The write is still made, nobody is told, the writer goes on."""
+    import sqlite3
+    import threading
+
+    from game.session import Event
+    from game.store.writer import EventWrite
+
+    database = tmp_path / "writer.db"  # SQLite: another connection holds it
+    store = Store(f"sqlite:///{database}")
+    writer = RecordWriter(store)
+    crashes: list = []
+    before, threading.excepthook = threading.excepthook, lambda args: crashes.append(args)
+    try:
+        session_id = store.start_session(builtin_level("reach-the-star"), builtin_profile("typical"), 0).session_id
+        holder = sqlite3.connect(database, timeout=5, isolation_level=None)
+        holder.execute("BEGIN EXCLUSIVE")  # the write waits
+        future = writer.submit([EventWrite(session_id, Event(seq=1, step=0, t=0.0, type="note", data={}))])
+        time.sleep(0.3)
+        assert future.cancel()  # the waiter gives up
+        holder.execute("COMMIT")
+        holder.close()
+        later = writer.submit([EventWrite(session_id, Event(seq=2, step=0, t=0.0, type="note", data={}))])
+        later.result(timeout=10)  # the writer went on
+        assert [e["seq"] for e in store.show_session(session_id)["events"]][-2:] == [1, 2]
+        assert crashes == []
+    finally:
+        threading.excepthook = before
+        writer.close()
