@@ -8,7 +8,7 @@ from __future__ import annotations
 import pytest
 
 from browser_support import SHOTS, browser_page, needs_chromium
-from support import PASSWORD, add_therapist, live_server
+from support import PASSWORD, add_therapist, live_server, wait_until
 
 pytestmark = needs_chromium
 
@@ -64,9 +64,8 @@ def test_viser_console_renders_the_live_session(database):
         colours = {pixels.getpixel((x, y)) for x in range(64) for y in range(40)}
         assert len(colours) > 20, "the console looks blank"
         # a GUI change reaches the live session
-        view.window.value = 1.0
-        page.wait_for_timeout(300)
-        assert server.ask(session["id"], "describe")["profile"]["window_s"] == 1.0
+        view.window.value = 1.0  # (sent once the slider rests: TUNE_SETTLE_S)
+        wait_until(lambda: server.ask(session["id"], "describe")["profile"]["window_s"] == 1.0, what="the tune applied")
 
 
 def test_pages_work_under_their_content_security_policy(database):
