@@ -168,6 +168,7 @@
     ]);
     state.profiles = [...profiles.builtin, ...profiles.custom];
     state.levels = [...levels.builtin.map((l) => ({ ...l, builtin: true })), ...levels.custom.map((l) => ({ ...l, builtin: false }))];
+    state.needsEdit = levels.needs_edit || {};  // kept from before the current level rules, which refuse them
     state.declarations = Array.isArray(declarations) ? declarations : [];
     $("start-level").innerHTML = levelOptions();
     startAttemptDefault();
@@ -199,7 +200,7 @@
     catch (error) { showError(error, $("login"), $("login-error")); }
   });
 
-  const levelOptions = () => state.levels.map((l) => option(l.name, l.title || l.name)).join("");
+  const levelOptions = () => state.levels.map((l) => option(l.name, (l.title || l.name) + (state.needsEdit && state.needsEdit[l.name] ? " (needs an edit)" : ""))).join("");
   const levelNamed = (name) => state.levels.find((l) => l.name === name);
   const attemptDefault = (name) => { const l = levelNamed(name); return !l ? BUILTIN_ATTEMPT_S : l.builtin ? BUILTIN_ATTEMPT_S : l.time_limit_s; };
 

@@ -379,6 +379,8 @@ def test_a_level_kept_from_before_the_arm_rules_opens_and_starting_it_says_to_ed
     ana.app.state.store.save_level(recorded_level(old), therapist="ana")
     shown = ana.get("/api/levels/old-arm")
     assert shown.status_code == 200 and shown.json()["rules"] == 1
+    listed = ana.get("/api/levels").json()
+    assert "old-arm" in [level["name"] for level in listed["custom"]] and "shoulder turns" in listed["needs_edit"]["old-arm"]
     started = ana.post("/api/sessions", json={"level": "old-arm"})
     assert started.status_code == 422, started.text
     assert "shoulder turns" in started.text and "edit it" in started.text

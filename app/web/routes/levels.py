@@ -8,7 +8,7 @@ from fastapi import APIRouter, Body, status
 from fastapi import Path as FastPath
 
 from app.web.deps import Records
-from game.levels import BUILTIN_ORDER, builtin_levels, parse_level
+from game.levels import BUILTIN_ORDER, builtin_levels, parse_level, recorded_level, under_current_rules
 from game.profiles import NAME_PATTERN  # levels' names follow the same rule
 from game.validation import GameError
 
@@ -17,12 +17,25 @@ router = APIRouter(prefix="/api/levels", tags=["levels"])
 
 
 @router.get("")
-def list_levels(records: Records) -> dict[str, list[dict[str, Any]]]:
+def list_levels(records: Records) -> dict[str, Any]:
+    """The built-ins and the therapist's own; ``needs_edit``: the own levels kept from before the
+    current level rules that those rules refuse (name -> what), which no session can start."""
     levels = builtin_levels()
+    custom = records.list_levels()
     return {
         "builtin": [levels[name].to_json() for name in BUILTIN_ORDER if name in levels],
-        "custom": records.list_levels(),
+        "custom": custom,
+        "needs_edit": {name: why for name, why in ((d.get("name"), _refused(d)) for d in custom) if why},
     }
+
+
+def _refused(definition: dict[str, Any]) -> str | None:
+    """What today's rules refuse in a kept level, or None."""
+    try:
+        under_current_rules(recorded_level(definition), "level")
+    except GameError as error:
+        return str(error)
+    return None
 
 
 @router.post("", status_code=status.HTTP_201_CREATED)
