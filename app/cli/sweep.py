@@ -42,7 +42,10 @@ def _sweep(args: argparse.Namespace) -> int:
     try:
         spec = parse_sweep(read_json(args.file), root=str(args.file))
         # every value and cell built as a trial is, the directory: all before anything is written
-        prepared = prepare_sweep(spec, args.out, resume=args.resume, level_resolver=level_scenario)
+        prepared = prepare_sweep(
+            spec, args.out, resume=args.resume, level_resolver=level_scenario,
+            progress=sys.stderr.isatty(), log_every_s=None if sys.stderr.isatty() else LOG_EVERY_S,
+        )
         check_out_dir(args.out)  # after the sweep is known good: a bad one leaves nothing behind
         result = run_sweep(
             spec,

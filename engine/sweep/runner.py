@@ -61,12 +61,21 @@ class PreparedSweep:
     store: SweepStore
 
 
-def prepare_sweep(spec: SweepSpec, out: Path, *, resume: bool = False, level_resolver: LevelResolver | None = None) -> PreparedSweep:
+def prepare_sweep(
+    spec: SweepSpec, out: Path, *, resume: bool = False, level_resolver: LevelResolver | None = None,
+    progress: bool = False, log_every_s: float | None = None,
+) -> PreparedSweep:
     """Every check a sweep must pass, writing nothing and running nothing: the scenario, each grid
     value and cell built as a trial is (spec.check_values), the directory (a new sweep's is empty,
-    a resumed one holds this very sweep); SweepError naming what is wrong."""
+    a resumed one holds this very sweep); SweepError naming what is wrong. ``progress`` and
+    ``log_every_s``: shown as the cells are checked (a few ms each: 40 s for 10,000)."""
     scenario = resolve(spec, level_resolver)
-    check_values(spec, scenario.config, scenario.scene)
+    cells = len(spec.cells()) if len(spec.grid) > 1 else 0
+    bar = progress_bar(cells, progress and cells > 0, "checking cells", unit="cell", log_every_s=log_every_s if cells else None)
+    try:
+        check_values(spec, scenario.config, scenario.scene, bar)
+    finally:
+        bar.close()
     tasks = build_tasks(spec, scenario)
     store = SweepStore(out)
     store.check(spec, len(tasks), resume)

@@ -252,11 +252,12 @@ def _check_value(param: Param, value: float, where: str) -> None:
         raise SweepError(f"{where}: {str(error).removeprefix(param.name + ': ')}") from None
 
 
-def check_values(spec: SweepSpec, config: Any, scene: Any) -> None:
+def check_values(spec: SweepSpec, config: Any, scene: Any, progress: Any = None) -> None:
     """Every grid value, and every cell, must be one the model accepts: each is built as the run
     builds a trial (the configuration through its dataclasses' checks, the simulation, its reset),
     before anything is written or run; SweepError naming the first that is not. ``config`` and
-    ``scene``: the scenario's, which the grid's values change."""
+    ``scene``: the scenario's, which the grid's values change; ``progress``: an
+    ``engine.progress.Progress`` told of each cell checked (a few ms each)."""
     from engine.sweep.tasks import cell_config, start_trial
 
     seed = trial_seed(spec.seed, 0, 0)
@@ -275,3 +276,5 @@ def check_values(spec: SweepSpec, config: Any, scene: Any) -> None:
     if len(spec.grid) > 1:
         for cell in spec.cells():
             build(cell, spec.at("grid") + ": the cell " + ", ".join(f"{n} = {v:g}" for n, v in cell.items()))
+            if progress is not None:
+                progress.update()

@@ -406,3 +406,23 @@ def test_resume_with_its_parts_deleted_runs_every_task_again(finished, tmp_path)
     result = bindbot("sweep", str(sweep_file), "--out", str(out), "--resume", "--workers", "1")
     assert result.returncode == 0, result.stderr
     assert pq.read_table(out / "trials.parquet").equals(pq.read_table(original / "trials.parquet"))
+
+
+def test_the_pre_run_check_of_every_cell_shows_its_progress(tmp_path, capsys):
+    """Every cell is built before anything runs (about 4 ms each: 40 s at the 10,000-cell most,
+    silent before): it is counted on the progress display, one update a cell."""
+    from engine.sweep.runner import prepare_sweep
+    from engine.sweep.spec import check_values
+
+    spec = parse_sweep(json.loads((ROOT / "docs" / "sweeps" / "fig8-delays.json").read_text()))
+
+    class Count:
+        updates = 0
+
+        def update(self, n: int = 1) -> None:
+            Count.updates += n
+
+    prepared = prepare_sweep(spec, tmp_path / "out", progress=False, log_every_s=0.0)  # a line each time
+    check_values(spec, prepared.scenario.config, prepared.scenario.scene, Count())
+    assert Count.updates == len(spec.cells()) > 1
+    assert f"checking cells: {len(spec.cells())}/{len(spec.cells())} cells" in capsys.readouterr().err
