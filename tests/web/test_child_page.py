@@ -718,7 +718,7 @@ def test_a_server_stopping_says_the_game_has_stopped(tmp_path):
         page.wait_for_function("window.bindbot.frame.state === 'running'")
         server.server.should_exit = True  # what Ctrl-C does
         page.wait_for_function("window.bindbot.closed === 'server'", timeout=15_000)
-        assert "The game has stopped for now." in page.inner_text("#closed-text")
+        assert "The game has stopped for now. Ask your grown-up for a new code." in page.inner_text("#closed-text")  # the code dies with it
         assert page.evaluate("window.bindbot.offline") is False
         for control in CONTROLS:
             assert page.locator(control).is_disabled(), control
