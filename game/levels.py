@@ -42,6 +42,7 @@ MAX_TARGETS = 5
 # A level (and so every session's record) says which it was made and played under, so a record
 # replays under its own rules; anything new is made under the current ones.
 RULES = 2
+ARM_RULES = 2  # the version from which the arm's reach and grasp-room rules hold
 MAX_OBSTACLES = 30
 ROBOT_RADIUS_M = EPuckParams().body_radius
 # Space kept free around the robot when something is placed: a centimetre, so an item never
@@ -150,18 +151,19 @@ class Level(Strict):
             if not (tx0 <= a.xmin and a.xmax <= tx1 and ty0 <= a.ymin and a.ymax <= ty1):
                 raise ValueError(f"arena: an arm's arena must lie on the table, x {tx0:g}..{tx1:g}, y {ty0:g}..{ty1:g} m")
             x, y, heading = arm_start_pose()
-            turned = abs((self.start.heading_deg - heading + 180.0) % 360.0 - 180.0) if self.rules >= 2 else 0.0
-            if math.hypot(self.start.x - x, self.start.y - y) > 1e-3 or turned > 0.01:
+            turned = abs((self.start.heading_deg - heading + 180.0) % 360.0 - 180.0)
+            if math.hypot(self.start.x - x, self.start.y - y) > 1e-3 or (self.rules >= ARM_RULES and turned > 0.01):
                 raise ValueError(
                     f"start: an arm starts with its palm at ({x:g}, {y:g}), its forearm at {heading:g} degrees (its start posture); leave start out"
                 )
-            geometry = ArmGeometry()
-            q1, q2 = (math.radians(v) for v in ARM_START_DEG)
-            for part, (px, py) in (("shoulder", (0.0, 0.0)), ("elbow", geometry.elbow(q1)), ("palm", geometry.hand(q1, q2)))[: 3 if self.rules >= 2 else 0]:
-                if not (a.xmin <= px <= a.xmax and a.ymin <= py <= a.ymax):
-                    raise ValueError(
-                        f"arena: the arm's {part} at its start ({px:.3g}, {py:.3g}) must lie on it ({a.describe()}): the table is seen with the arm on it"
-                    )
+            if self.rules >= ARM_RULES:
+                geometry = ArmGeometry()
+                q1, q2 = (math.radians(v) for v in ARM_START_DEG)
+                for part, (px, py) in (("shoulder", (0.0, 0.0)), ("elbow", geometry.elbow(q1)), ("palm", geometry.hand(q1, q2))):
+                    if not (a.xmin <= px <= a.xmax and a.ymin <= py <= a.ymax):
+                        raise ValueError(
+                            f"arena: the arm's {part} at its start ({px:.3g}, {py:.3g}) must lie on it ({a.describe()}): the table is seen with the arm on it"
+                        )
         Layout(self)  # raises ValueError naming the item
         if self.star_time_s is not None and self.star_time_s > self.time_limit_s:
             raise ValueError(
@@ -248,8 +250,8 @@ def _check_off_the_arm(item: AnyItem, palm: tuple[float, float] | None, rules: i
             raise LayoutError(
                 f"{where}: {azimuth:.0f} degrees round the shoulder (0, 0), 90 straight ahead; put it within {first:g}..{last:g} degrees"
             )
-        gap = geometry.reach_gap(item.x, item.y)
-        if gap > 1e-3 and rules >= 2:
+        gap = geometry.reach_gap(item.x, item.y) if rules >= ARM_RULES else 0.0
+        if gap > 1e-3:
             low, high = geometry.shoulder_deg
             raise LayoutError(
                 f"{where}: the shoulder turns {low:g}..{high:g} degrees, so the palm gets no nearer than {gap * 100:.1f} cm; put it more in front of the shoulder"
@@ -345,7 +347,7 @@ class Layout:
                     raise LayoutError(
                         f"{describe_item(item)} would cover target {i}; {self._who} could never reach it"
                     )
-        if self.body == "arm" and self.rules >= 2:
+        if self.body == "arm" and self.rules >= ARM_RULES:
             for i, other in others:
                 if (item.kind == "target") != (other.kind == "target"):
                     _check_grasp_room(item, other, i)

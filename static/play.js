@@ -423,7 +423,7 @@
     const mine = view.reach(item), gap = Math.max(0.015, 6 * view.metresPerPixel());
     const wall = mine + 0.01 + 3 * view.metresPerPixel();
     if (x < a.xmin + wall || x > a.xmax - wall || y < a.ymin + wall || y > a.ymax - wall) return false;
-    if (level.body === "arm") {
+    if (atTable()) {
       const shapes = state.frame && state.frame.arm ? [...view.startShapes(), ...Arena.armShapes(view.armOf(state.frame), view.arm)] : view.startShapes();
       for (const c of shapes) if (Arena.segmentDistance(x, y, c) < c.r + CLEARANCE_M + mine + gap) return false;
       if (item.kind === "target" && !graspPose(x, y)) return false;  // the joints stop the palm short of it
@@ -614,7 +614,8 @@
   window.addEventListener("pointercancel", dropDrag);
   window.addEventListener("pointerup", async (event) => {
     if (!drag || event.pointerId !== drag.pointerId) return;
-    const d = drag; drag = null; state.view.dragging = null; $("bin").classList.remove("over");
+    const d = drag;
+    dropDrag();
     const [x, y] = state.view.world(event.clientX, event.clientY);
     const inArena = state.view.inside(x, y) && !overBin(event);
     if (d.fromTray) {

@@ -63,6 +63,14 @@ SECURITY_HEADERS = [
 LOOPBACK = ("127.0.0.1", "localhost", "::1", "[::1]")
 
 
+def host_allowed(host: str | None, allowed: set[str]) -> bool:
+    """Whether a request's Host header (with or without its port; None: none sent) names one of
+    ``allowed`` (lower-case names)."""
+    host = (host or "").strip().lower()
+    name = host.rsplit(":", 1)[0] if not host.endswith("]") else host
+    return name in allowed or host in allowed
+
+
 def origin_allowed(origin: str | None, host: str | None, allowed: tuple[str, ...] = ()) -> bool:
     """Whether a request with this Origin (None: none sent) to this Host may act."""
     if origin is None:
@@ -93,11 +101,7 @@ class EdgeGuard:
         self.allowed_hosts = None if allowed_hosts is None else {h.lower() for h in allowed_hosts if h}
 
     def _host_allowed(self, scope: Scope) -> bool:
-        if self.allowed_hosts is None:
-            return True
-        host = (_header(scope, b"host") or "").lower()
-        name = host.rsplit(":", 1)[0] if not host.endswith("]") else host
-        return name in self.allowed_hosts or host in self.allowed_hosts
+        return self.allowed_hosts is None or host_allowed(_header(scope, b"host"), self.allowed_hosts)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         kind = scope["type"]

@@ -76,6 +76,7 @@ MAX_MESSAGE_BYTES = 1_000_000
 BAR_RADIUS_M = 0.07  # the field's bars stand on a ring this far from the robot's centre
 NONE = "(no live session)"
 CUSTOM = "(custom)"  # the profile list's entry for a session's own profile
+ARENA_NODES = ("/floor", "/walls/s", "/walls/n", "/walls/w", "/walls/e")  # the e-puck's arena (_draw_static)
 
 # The camera: from the south (the arena's -y side), 60 degrees above the floor, a 40 degree
 # vertical field of view, far enough back that the arena fills most of the part of a 16:10
@@ -175,10 +176,10 @@ class ConsoleView:
         self._tunes_for: LiveSession | None = None
         self._tunes_due = 0.0
         self._moved_at = -math.inf
-        self._tunes_lock = threading.Lock()
-        self._sending = threading.RLock()  # one command of this console in flight at a time
-        # the console's commands run here, in order, never on viser's shared thread pool (a
-        # console's flood must not stall the other consoles' callbacks); at most a few wait
+        self._lock = threading.Lock()  # the tunes, the waiting count and the flush flag
+        # the console's commands run here, one at a time and in order, never on viser's shared
+        # thread pool (a console's flood must not stall the other consoles' callbacks); at most a
+        # few wait. Every command is sent from this thread.
         self._commands = ThreadPoolExecutor(max_workers=1, thread_name_prefix="bindbot-console")
         self._waiting = 0
         self._flush_queued = False  # a flush of the sliders waits already (never more than one)
@@ -241,7 +242,7 @@ class ConsoleView:
         """A slider moved in the browser: kept, and sent by ``flush_tunes`` once it rests."""
         if self._quiet() or self.current is None:
             return
-        with self._tunes_lock:
+        with self._lock:
             if self._tunes_for is not self.current:
                 self._tunes = {}
             self._tunes_for = self.current
@@ -251,58 +252,57 @@ class ConsoleView:
 
     def tunes_due(self) -> bool:
         """Whether the sliders' moves have rested long enough to be sent."""
-        with self._tunes_lock:
+        with self._lock:
             return bool(self._tunes) and time.monotonic() >= self._tunes_due
 
     def flush_tunes(self, *, now: bool = False) -> None:
         """Send the sliders' moves as one tune (the values they rest at) once none has moved for
         TUNE_SETTLE_S, or at once (``now``: a button pressed after them); moves made on a session
-        no longer shown are dropped. The console's thread hands it to its sender when due."""
-        with self._sending:
-            with self._tunes_lock:
-                if not self._tunes or (not now and time.monotonic() < self._tunes_due):
-                    return
-                tunes, live = self._tunes, self._tunes_for
-                self._tunes, self._tunes_for = {}, None
-            if live is self.current:
-                self._send(live, {"tune": tunes})
+        no longer shown are dropped. Runs on the command thread (``submit_flush``, ``_ordered``)."""
+        with self._lock:
+            if not self._tunes or (not now and time.monotonic() < self._tunes_due):
+                return
+            tunes, live = self._tunes, self._tunes_for
+            self._tunes, self._tunes_for = {}, None
+        if live is self.current:
+            self._send(live, {"tune": tunes})
 
     def _drop_tunes(self) -> None:
-        with self._tunes_lock:
+        with self._lock:
             self._tunes, self._tunes_for = {}, None
 
     def submit_flush(self) -> None:
         """Queue one flush of the sliders' moves (the redraw loop asks every round while they
         are due; one waiting is enough, and it takes no command's place)."""
-        with self._tunes_lock:
+        with self._lock:
             if self._flush_queued:
                 return
             self._flush_queued = True
 
         def run() -> None:
-            with self._tunes_lock:
+            with self._lock:
                 self._flush_queued = False
             self.flush_tunes()
 
-        try:
-            self._commands.submit(run)
-        except RuntimeError:  # the console is closing
-            pass
+        self._enqueue(run)
 
     def submit(self, work: Callable[[], None]) -> None:
         """Run ``work`` on this console's command thread, after those waiting; past
         MAX_WAITING_COMMANDS it is dropped, and the console says so."""
-        with self._tunes_lock:
+        with self._lock:
             if self._waiting >= MAX_WAITING_COMMANDS:
                 self.notice.content = "*too many changes at once: wait a moment*"
                 return
             self._waiting += 1
 
         def run() -> None:
-            with self._tunes_lock:
+            with self._lock:
                 self._waiting -= 1
             work()
 
+        self._enqueue(run)
+
+    def _enqueue(self, run: Callable[[], None]) -> None:
         try:
             self._commands.submit(run)
         except RuntimeError:  # the console is closing
@@ -314,12 +314,11 @@ class ConsoleView:
         self.submit(lambda: self._ordered(command))
 
     def _ordered(self, command: dict) -> None:
-        with self._sending:
-            if "profile" in command:
-                self._drop_tunes()  # the profile sets every delay: moves made before it are overtaken
-            else:
-                self.flush_tunes(now=True)  # a delay set just before Go applies before it
-            self._send(self.current, command)
+        if "profile" in command:
+            self._drop_tunes()  # the profile sets every delay: moves made before it are overtaken
+        else:
+            self.flush_tunes(now=True)  # a delay set just before Go applies before it
+        self._send(self.current, command)
 
     def _send(self, live: LiveSession | None, command: dict) -> None:
         """One command through the session's budget (shared with its sockets and REST) and the
@@ -394,7 +393,7 @@ class ConsoleView:
         profile = (live.described or {}).get("profile") if live is not None else None
         if not profile:
             return
-        with self._tunes_lock:
+        with self._lock:
             if self._tunes or time.monotonic() - self._moved_at < IN_USE_S:
                 return
         self._show_profile(profile, live.ghost or "(none)")
@@ -408,7 +407,7 @@ class ConsoleView:
         for node in (*_all_nodes(self._nodes), *_all_nodes(self._arm_nodes)):
             node.visible = False
         scene = self.client.scene
-        for name in ("/floor", "/walls/s", "/walls/n", "/walls/w", "/walls/e", *self._item_nodes):
+        for name in (*ARENA_NODES, *self._item_nodes):
             scene.remove_by_name(name)
         self._item_nodes = []
         self._remove_arm_static()
@@ -609,7 +608,7 @@ class ConsoleView:
         scene = self.client.scene
         self._drawn_layout = None
         if body == "arm":
-            for name in ("/floor", "/walls/s", "/walls/n", "/walls/w", "/walls/e"):
+            for name in ARENA_NODES:
                 scene.remove_by_name(name)
             for node in _all_nodes(self._nodes):
                 node.visible = False

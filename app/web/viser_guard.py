@@ -109,6 +109,7 @@ import gc
 import http
 import inspect
 import logging
+import math
 import threading
 import time
 from typing import Any, Callable, Literal
@@ -119,6 +120,8 @@ import websockets.asyncio.server
 from viser import _messages
 from websockets.http11 import Request, Response
 from websockets.protocol import State
+
+from app.web.edge import host_allowed
 
 __all__ = ["Guard", "TokenAttempts", "Verdict", "lock_down", "same_origin"]
 
@@ -131,6 +134,8 @@ SHARE_MESSAGES: tuple[type, ...] = (_messages.ShareUrlRequest, _messages.ShareUr
 
 POLICY_VIOLATION = 1008  # the close code disconnect() sends by default
 UNSUPPORTED_DATA = 1003  # a malformed message
+_FULL_BODY = b"too many console connections\n"
+FULL_RESPONSE = b"HTTP/1.1 503 Service Unavailable\r\nContent-Length: %d\r\nConnection: close\r\n\r\n%s" % (len(_FULL_BODY), _FULL_BODY)
 
 
 # --------------------------------------------------------------------------- origin helper
@@ -194,8 +199,7 @@ class Guard:
         self._ws_server: Any = None  # websockets' Server (set by lock_down)
         self._admitted: set[int] = set()
         self._deadlines: dict[int, asyncio.Task] = {}  # on viser's loop only
-        self._malformed_logged_at = 0.0
-        self._full_logged_at = 0.0
+        self._warned_at: dict[str, float] = {}  # a warning's kind -> when it was last logged
         self._websock = server._websock_server
         self._loop: asyncio.AbstractEventLoop = self._websock._background_event_loop  # type: ignore
         self._lock = threading.Lock()
@@ -291,9 +295,7 @@ class Guard:
         if self.allowed_hosts is None:
             return None
         hosts = request.headers.get_all("Host")
-        host = hosts[0].strip().lower() if len(hosts) == 1 else ""
-        name = host.rsplit(":", 1)[0] if not host.endswith("]") else host
-        if name in self.allowed_hosts or host in self.allowed_hosts:
+        if len(hosts) == 1 and host_allowed(hosts[0], self.allowed_hosts):
             return None
         with self._lock:
             self.refused_hosts += 1
@@ -315,13 +317,10 @@ class Guard:
             if full:
                 with self._lock:
                     self.refused_full += 1
-                    now = time.monotonic()
-                    say, self._full_logged_at = now - self._full_logged_at >= 1.0, now
-                if say:
-                    log.warning("viser connection refused: too many connections (from %s)", peer)
+                self._warn("full", "viser connection refused: too many connections (from %s)", peer)
                 # one line that says why (a browser's console shows it), then closed: its handler
                 # sees the connection lost and ends
-                connection.transport.write(b"HTTP/1.1 503 Service Unavailable\r\nContent-Length: 29\r\nConnection: close\r\n\r\ntoo many console connections\n")
+                connection.transport.write(FULL_RESPONSE)
                 connection.transport.close()
 
         start_connection_handler.__wrapped__ = original  # type: ignore[attr-defined]
@@ -372,11 +371,17 @@ class Guard:
     def _malformed(self, client_id: Any, what: str) -> None:
         with self._lock:
             self.closed_malformed += 1
-            now = time.monotonic()
-            say, self._malformed_logged_at = now - self._malformed_logged_at >= 1.0, now
-        if say:
-            log.warning("viser client %s closed: a malformed message (%s)", client_id, what)
+        self._warn("malformed", "viser client %s closed: a malformed message (%s)", client_id, what)
         self.disconnect(client_id, code=UNSUPPORTED_DATA, reason="malformed message")
+
+    def _warn(self, kind: str, message: str, *args: Any) -> None:
+        """A warning of this kind at most once a second (a flood must not flood the log)."""
+        now = time.monotonic()
+        with self._lock:
+            if now - self._warned_at.get(kind, -math.inf) < 1.0:
+                return
+            self._warned_at[kind] = now
+        log.warning(message, *args)
 
     async def _on_infra_connect(self, conn: Any) -> None:
         connection = self._websock._live_connections.get(conn.client_id)
