@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from functools import cache
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
@@ -487,3 +488,25 @@ def under_current_rules(level: Level, root: str = "level") -> Level:
         return validate(Level, {**level.to_json(), "rules": RULES}, root)
     except GameError as error:
         raise GameError(f"{error} (the level was made before the current level rules: edit it)") from None
+
+
+def mended(level: Level, root: str = "level") -> tuple[Level, list[str]]:
+    """``level`` made under the current rules by leaving out the items they refuse, and what was
+    left out (the rules' own words, one per item). Items are checked in the level's order, so a
+    piece that crowds an earlier one is the one left out. A GameError when what the rules refuse
+    is not an item (the arena, the start) or when the level would lose its last toy."""
+    data = {**level.to_json(), "rules": RULES}
+    left_out: list[str] = []
+    while True:
+        try:
+            return validate(Level, data, root), left_out
+        except GameError as error:
+            refused = re.match(rf"{re.escape(root)}\.items\[(\d+)\]: (.*)", str(error))
+            index = int(refused[1]) if refused else -1
+            items = data["items"]
+            rest = items[:index] + items[index + 1 :]
+            last_toy = refused is not None and items[index]["kind"] == "target" and not any(item["kind"] == "target" for item in rest)
+            if refused is None or last_toy:
+                raise GameError(f"{error} (leaving out pieces cannot mend this level: make it anew)") from None
+            left_out.append(refused[2])
+            data = {**data, "items": rest}

@@ -52,10 +52,12 @@ def _only_true(value: bool) -> bool:
 Flag = Annotated[StrictBool, AfterValidator(_only_true), Field(json_schema_extra={"const": True})]
 
 
-# C0 and C1 controls and Unicode's own line and paragraph separators; text with lines keeps tab,
-# newline and carriage return (a description typed on Windows)
-_CONTROL = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f]")
-_CONTROL_OR_BREAK = re.compile(r"[\x00-\x1f\x7f-\x9f\u2028\u2029]")
+# C0 and C1 controls, the direction embeddings, overrides and isolates (one reverses the text
+# after it, in a table cell as anywhere) and Unicode's own line and paragraph separators; text
+# with lines keeps tab, newline and carriage return (a description typed on Windows)
+_CONTROL = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f\u202a-\u202e\u2066-\u2069]")
+_CONTROL_OR_BREAK = re.compile(r"[\x00-\x1f\x7f-\x9f\u202a-\u202e\u2066-\u2069\u2028\u2029]")
+_DIRECTION = re.compile(r"[\u202a-\u202e\u2066-\u2069]")
 
 
 def text(max_length: int, *, lines: bool = False) -> Any:
@@ -65,7 +67,10 @@ def text(max_length: int, *, lines: bool = False) -> Any:
     banned = _CONTROL if lines else _CONTROL_OR_BREAK
 
     def check(value: str) -> str:
-        if banned.search(value):
+        found = banned.search(value)
+        if found and _DIRECTION.match(found[0]):
+            raise PydanticCustomError("control_character", "must not contain direction-override characters (U+202A..U+202E, U+2066..U+2069)")
+        if found:
             raise PydanticCustomError("control_character", "must not contain control characters" + ("" if lines else " or line breaks"))
         return value
 

@@ -124,10 +124,30 @@
       control = (find && find(field)) || scope.querySelector(`[data-field="${CSS.escape(field)}"]`);
       const last = field.split(".").pop();
       if (!control && last !== field) control = scope.querySelector(`[data-field="${CSS.escape(last)}"]`);
+      // "level.items[1]": the control of the nearest part that has one (the Level box)
+      for (const parts = field.split("."); !control && parts.length > 1; ) {
+        parts.pop();
+        control = scope.querySelector(`[data-field="${CSS.escape(parts.join("."))}"]`);
+      }
     }
     if (control && !control.closest("[hidden]")) fieldError(control, error.message);
     else fallback.textContent = JARGON.test(error.message) ? "That was not accepted: check the values and try again." : error.message;
   }
+
+  // A number box holding text the browser cannot read ("4-", "1e") has the value "": said beside
+  // the box, never taken for "the default". ``needed``: boxes that may not be left empty either.
+  function unreadable(controls, needed = []) {
+    let bad = false;
+    for (const control of controls) {
+      if (!control || control.closest("[hidden]")) continue;
+      if (control.validity && control.validity.badInput) fieldError(control, `${labelOf(control)}: that is not a number; type digits only.`);
+      else if (needed.includes(control) && control.value === "") fieldError(control, `${labelOf(control)}: give a number${rangeOf(control)}.`);
+      else continue;
+      bad = true;
+    }
+    return bad;
+  }
+  const rangeOf = (control) => (control.min !== "" && control.max !== "" ? ` (${control.min} to ${control.max})` : "");
 
   // The login has lapsed (the owner socket refused with 4401 after the server came back, or the
   // API said 401): say so plainly, show the login box, and nothing live looks as if it runs.
@@ -167,12 +187,8 @@
       api("GET", "/api/levels"), api("GET", "/api/profiles"), api("GET", "/api/play-settings").catch(() => []),
     ]);
     state.profiles = [...profiles.builtin, ...profiles.custom];
-    state.levels = [...levels.builtin.map((l) => ({ ...l, builtin: true })), ...levels.custom.map((l) => ({ ...l, builtin: false }))];
-    state.needsEdit = levels.needs_edit || {};  // kept from before the current level rules, which refuse them
     state.declarations = Array.isArray(declarations) ? declarations : [];
-    $("start-level").innerHTML = levelOptions();
-    startAttemptDefault();
-    compareLevels();
+    showLevels(levels);
     const profileOptions = state.profiles.map((p) => option(p.name, p.name)).join("");
     $("start-profile").innerHTML = profileOptions;
     $("live-profile-select").innerHTML = profileOptions;
@@ -195,10 +211,68 @@
     try {
       await api("POST", "/api/login", { username: $("username").value, password: $("password").value });
       $("password").value = "";  // never left in the form for the next person at the tablet
-      if (state.loggedOut) location.reload(); else start();  // after a lapse: the page afresh (the session watched may be gone)
+      if (state.loggedOut) location.reload(); else { await start(); $("children-title").focus(); }  // after a lapse: the page afresh (the session watched may be gone)
     }
     catch (error) { showError(error, $("login"), $("login-error")); }
   });
+
+  // every level list, from GET /api/levels (each keeps its choice where that level is still there)
+  function showLevels(levels) {
+    state.levels = [...levels.builtin.map((l) => ({ ...l, builtin: true })), ...levels.custom.map((l) => ({ ...l, builtin: false }))];
+    state.needsEdit = levels.needs_edit || {};  // kept from before the current level rules, which refuse them
+    for (const select of [$("start-level"), ...document.querySelectorAll(".plan-level")]) {
+      const chosen = select.value;
+      select.innerHTML = levelOptions();
+      if (levelNamed(chosen)) select.value = chosen;
+      levelNote(select);
+    }
+    startAttemptDefault();
+    compareLevels();
+  }
+  async function reloadLevels() {
+    try { showLevels(await api("GET", "/api/levels")); } catch { /* the lists stay as they were */ }
+  }
+
+  // A level kept from before the current level rules: what they refuse, in words, under its box,
+  // and a button that leaves those pieces out (POST /api/levels/NAME/mend).
+  function pieceWords(text, arm) {
+    const piece = { target: arm ? "toy" : "star", box: "block", circle: arm ? "cup" : "round block" };
+    return text
+      .replace(/^level[^:]*\.items\[\d+\]: /, "").replace(/^level[^:]*: /, "")
+      .replace(/ \(the level was made before the current level rules: edit it\)$/, "")
+      .replace(/\b(target|box|circle) at \(([^)]*)\)(?:, [\d.]+ x [\d.]+ m|, radius [\d.]+ m)?/g, (m, kind, at) => `the ${piece[kind]} at (${at})`)
+      .replace(/item (\d+) \((target|box|circle)\)/g, (m, n, kind) => `the ${piece[kind]} (piece ${n})`);
+  }
+  function levelNote(select) {
+    const holder = select.closest(".field");
+    if (!holder) return;
+    let note = holder.querySelector(":scope > .level-note");
+    const why = state.needsEdit && state.needsEdit[select.value];
+    if (!why) { if (note) note.remove(); return; }
+    if (!note) { note = document.createElement("div"); note.className = "level-note"; holder.append(note); }
+    const level = levelNamed(select.value);
+    note.innerHTML = `<p>Needs an edit: today's level rules refuse it. ${esc(pieceWords(why, level && level.body === "arm"))}</p>
+      <button type="button" class="mend">Leave out what they refuse</button><p class="mend-result" role="status"></p>`;
+    note.querySelector(".mend").onclick = () => mendLevel(select, note);
+  }
+  async function mendLevel(select, note) {
+    const name = select.value, level = levelNamed(name), arm = level && level.body === "arm";
+    const button = note.querySelector(".mend"), out = note.querySelector(".mend-result");
+    button.disabled = true; out.textContent = "";
+    try {
+      const mended = await api("POST", `/api/levels/${encodeURIComponent(name)}/mend`);
+      await reloadLevels();
+      const n = mended.left_out.length;
+      const done = `Mended "${level ? level.title || name : name}": ${n ? `left out ${n} piece${n === 1 ? "" : "s"} (${mended.left_out.map((w) => pieceWords(w, arm)).join("; ")})` : "nothing needed leaving out"}. It can be played now.`;
+      const hint = select.closest(".field").querySelector(":scope > .mend-done") || document.createElement("p");
+      hint.className = "hint mend-done"; hint.setAttribute("role", "status"); hint.textContent = done;
+      select.closest(".field").append(hint);
+      select.focus();
+    } catch (error) {
+      out.className = "mend-result error"; out.textContent = error.message;
+      button.disabled = false;
+    }
+  }
 
   const levelOptions = () => state.levels.map((l) => option(l.name, (l.title || l.name) + (state.needsEdit && state.needsEdit[l.name] ? " (needs an edit)" : ""))).join("");
   const levelNamed = (name) => state.levels.find((l) => l.name === name);
@@ -211,7 +285,7 @@
     input.dataset.default = value;
     $("start-attempt-hint").textContent = `The level's: ${value} s`;
   }
-  $("start-level").addEventListener("change", startAttemptDefault);
+  $("start-level").addEventListener("change", () => { startAttemptDefault(); levelNote($("start-level")); });
 
   async function loadChildren() {
     let children;
@@ -238,6 +312,7 @@
     try {
       await api("DELETE", `/api/children/${encodeURIComponent(code)}`);
       await Promise.all([loadChildren(), loadHistory()]);
+      $("children-title").focus();  // the row and its button are gone
     } catch (error) {
       out.textContent = error.message;
       if (error.status !== 409) return;
@@ -398,11 +473,11 @@
     if (decl.kind === "choice") return control.value;
     return control.value === "" ? null : Number(control.value);
   }
-  function setSettingControls(box, settings) {
+  function setSettingControls(box, settings, evenInUse = false) {
     if (!settings) return;
     for (const decl of state.declarations) {
       const control = box.querySelector(`[data-setting="${decl.name}"]`);
-      if (!control || !(decl.name in settings) || control === document.activeElement && control.type !== "checkbox") continue;
+      if (!control || !(decl.name in settings) || !evenInUse && control === document.activeElement && control.type !== "checkbox") continue;
       if (decl.kind === "bool") control.checked = !!settings[decl.name];
       else control.value = settings[decl.name];
       const out = $(`${control.id}-out`);
@@ -423,6 +498,8 @@
   async function changeLiveSetting(decl, control) {
     if (!state.live || state.ended) return;
     const box = $("live-settings");
+    clearErrors(box);
+    if (control.type === "number" && unreadable([control], [control])) return;
     // errors are cleared when the answer comes, not before: the page must not shift under a
     // finger that is on its way to another button (a blur fires this change)
     try {
@@ -431,6 +508,7 @@
       if (live && live.settings) { state.live.settings = live.settings; setSettingControls(box, live.settings); }
     } catch (error) {
       clearErrors(box);
+      if (state.live.settings) setSettingControls(box, { [decl.name]: state.live.settings[decl.name] }, true);  // what is in force
       showError(error, box, $("live-error"), (field) => box.querySelector(`[data-setting="${CSS.escape(field.replace(/^settings\./, ""))}"]`) || control);
     }
   }
@@ -446,7 +524,7 @@
     li.innerHTML = `<div class="field"><label for="plan-level-${k}">Level</label><select id="plan-level-${k}" class="plan-level" data-part="level">${levelOptions()}</select></div>
       <div class="field"><label for="plan-profile-${k}">Profile</label><select id="plan-profile-${k}" class="plan-profile" data-part="profile">${profileOptions}</select></div>
       <div class="field"><label for="plan-attempt-${k}">Attempt length (s)</label><input id="plan-attempt-${k}" class="plan-attempt" data-part="attempt_s" type="number" min="5" max="600" step="1"></div>
-      <button type="button" class="plan-remove">Remove</button>`;
+      <button type="button" class="plan-up">Move up</button><button type="button" class="plan-remove">Remove</button>`;
     const level = li.querySelector(".plan-level"), attempt = li.querySelector(".plan-attempt");
     const levels = state.levels.map((l) => l.name);
     level.value = step?.level || levels[list.children.length % Math.max(1, levels.length)] || "";
@@ -457,8 +535,18 @@
       attempt.dataset.default = value;
     };
     defaultAttempt();
-    level.addEventListener("change", defaultAttempt);
-    li.querySelector(".plan-remove").onclick = () => { li.remove(); planButtons(); };
+    levelNote(level);
+    level.addEventListener("change", () => { defaultAttempt(); levelNote(level); });
+    li.querySelector(".plan-remove").onclick = () => {
+      const next = li.nextElementSibling || li.previousElementSibling;
+      li.remove(); planButtons();
+      (next ? next.querySelector("select") : $("plan-add")).focus();
+    };
+    li.querySelector(".plan-up").onclick = () => {
+      if (li.previousElementSibling) li.previousElementSibling.before(li);
+      planButtons();
+      li.querySelector(".plan-up").disabled ? li.querySelector("select").focus() : li.querySelector(".plan-up").focus();
+    };
     list.append(li);
     planButtons();
   }
@@ -468,9 +556,16 @@
       const remove = li.querySelector(".plan-remove");
       remove.disabled = rows.length <= 1;
       remove.setAttribute("aria-label", `Remove level ${i + 1} of the plan`);
+      const up = li.querySelector(".plan-up");
+      up.disabled = i === 0;
+      up.setAttribute("aria-label", `Move up level ${i + 1} of the plan`);
     });
     $("plan-add").disabled = rows.length >= PLAN_MAX;
   }
+  // Enter in a plan row starts the plan (the form's first button is the single level's Start)
+  $("plan-box").addEventListener("keydown", (event) => {
+    if (event.key === "Enter" && event.target.matches("input")) { event.preventDefault(); $("start").requestSubmit($("plan-go")); }
+  });
   $("plan-add").onclick = () => { addPlanStep(); const rows = $("plan-steps").children; rows[rows.length - 1].querySelector("select").focus(); };
   function planBody() {
     return [...$("plan-steps").children].map((li) => {
@@ -498,6 +593,9 @@
     const asPlan = event.submitter && event.submitter.id === "plan-go";
     const form = $("start"), fallback = asPlan ? $("plan-error") : $("start-error");
     clearErrors(form);
+    const numbers = [$("start-seed"), ...form.querySelectorAll("#start-settings input[type=number]"),
+      ...(asPlan ? form.querySelectorAll(".plan-attempt") : [$("start-attempt")])];
+    if (unreadable(numbers, [...form.querySelectorAll("#start-settings input[type=number]")])) return;
     const body = {};
     const seed = $("start-seed").value;
     body.seed = seed === "" ? 0 : Number(seed);
@@ -517,10 +615,12 @@
     try {
       const live = await api("POST", "/api/sessions", body);
       watch(live, true);
+      $("live-title").focus();
       loadHistory(); loadChildren();
     } catch (error) {
       showError(error, form, fallback, (field) => planControl(field) || form.querySelector(`#start-settings [data-setting="${CSS.escape(field.replace(/^settings\./, ""))}"]`));
-    } finally { button.disabled = false; }
+      if (/unknown level|no stored level/i.test(error.message)) reloadLevels();
+    } finally { button.disabled = false; if (document.activeElement === document.body) button.focus(); }
   });
 
   // ------------------------------------------------------------------ watching a live session
@@ -541,7 +641,33 @@
   }
   function nextButton() {
     const plan = state.plan, f = state.frame;
-    $("live-next").disabled = !plan || state.ended || plan.step >= plan.of || !f || !["reached", "timeout"].includes(f.state);
+    const over = !!f && ["reached", "timeout"].includes(f.state);
+    $("live-next").disabled = !plan || state.ended || plan.step >= plan.of || !over;
+    const last = !!plan && plan.step >= plan.of && over && !state.ended;
+    $("live-plan-note").textContent = last ? "That was the plan's last level. End the session to close the plan and see its summary." : "";
+  }
+
+  // an event as a therapist reads it
+  function eventWords(e) {
+    const arm = state.frame && state.frame.arm, piece = (item) => {
+      if (typeof item === "number") item = ((state.frame && state.frame.items) || []).find((i) => i.id === item);  // an id
+      const kind = item && item.kind;
+      return kind === "target" ? (arm ? "toy" : "star") : kind === "circle" && arm ? "cup" : kind ? "block" : "piece";
+    };
+    switch (e.type) {
+      case "item_changed": return `${piece(e.item)} ${e.change || "changed"}`;
+      case "refused": return `not done: ${pieceWords(String(e.reason || "refused"), !!arm)}`;
+      case "profile_changed": return `profile now ${e.profile}${e.from_next_reset && e.from_next_reset.length ? ` (${e.from_next_reset.join(", ")} from the next reset)` : ""}`;
+      case "started": return `Go (attempt ${e.attempt}${e.resumed ? ", resumed" : ""})`;
+      case "stopped": return `stopped (attempt ${e.attempt})`;
+      case "reset": return `reset (attempt ${e.attempt} next)`;
+      case "response": return `first move after ${Number(e.response_time_s).toFixed(2)} s`;
+      case "bump": return `bump${e.item ? ` into ${piece(e.item)}` : ""}`;
+      case "reached": return `reached the ${arm ? "toy" : "star"}${e.targets_left ? ` (${e.targets_left} left)` : ""}`;
+      case "timeout": return `time up (attempt ${e.attempt})`;
+      case "ended": return `ended${e.outcome ? `: ${e.outcome}` : ""}`;
+      default: return `${String(e.type).replace(/_/g, " ")}${e.profile ? ` ${e.profile}` : ""}`;
+    }
   }
 
   function showEvent(e) {
@@ -549,12 +675,11 @@
       if (state.seen.has(e.seq)) return;
       state.seen.add(e.seq);
     }
-    let text = `${Number(e.t ?? 0).toFixed(2)} s ${e.type}`;
+    let text = `${Number(e.t ?? 0).toFixed(2)} s ${eventWords(e)}`;
     if (e.type === "profile_changed") {  // the server names it: "custom (from typical)" after a tune
-      text += ` ${e.profile}`;
       if (e.settings) setSliders(e.settings);
       loadHistory();  // its row names the profile as it is now
-    } else if (e.profile) text += ` ${e.profile}`;
+    }
     const li = document.createElement("li");
     if (e.seq != null) li.dataset.seq = e.seq;
     li.textContent = text;
@@ -835,12 +960,29 @@
     $("live-end").disabled = true;
     try {
       await api("POST", `/api/sessions/${live.id}/end`);
-      if (state.live === live) sessionEnded();
+      if (state.live === live) { sessionEnded(); $("live-ended").focus(); }
     } catch (error) {
       if (error.status === 404) { if (state.live === live) sessionEnded(); }  // it had ended already
       else $("live-error").textContent = error.message;
     } finally { $("live-end").disabled = false; }
   };
+
+  // ------------------------------------------------------------ keep the watched session's layout as a level
+  $("keep").addEventListener("submit", async (event) => {
+    event.preventDefault();
+    const form = $("keep"), name = $("keep-name").value.trim();
+    clearErrors(form); $("keep-done").textContent = "";
+    if (!state.live) return;
+    if (!name) { fieldError($("keep-name"), "Give the level a name: lower-case letters, digits and dashes."); $("keep-name").focus(); return; }
+    const replaces = state.levels.some((l) => !l.builtin && l.name === name);
+    $("keep-go").disabled = true;
+    try {
+      const level = await api("POST", "/api/levels/keep", { session: state.live.id, name, title: $("keep-level-title").value.trim() });
+      await reloadLevels();
+      $("keep-done").textContent = `Kept as "${level.title || level.name}"${replaces ? ", in place of your level of that name" : ""}: it is in the level lists now.`;
+    } catch (error) { showError(error, form, $("keep-error")); }
+    finally { $("keep-go").disabled = false; }
+  });
 
   // ------------------------------------------------------------ compare two profiles side by side
   function compareLevels() {
@@ -863,9 +1005,10 @@
     }
   }
 
-  function showComparison(data) {
+  function showComparison(data, what) {
     state.compare = data;
-    $("compare-result").hidden = false;  // visible first: the views size themselves from the canvas
+    $("compare-result").hidden = false;
+    $("compare-of").textContent = `${what}, seed ${data.seed}: ${data.a.profile.name} (A) and ${data.b.profile.name} (B)`;  // visible first: the views size themselves from the canvas
     state.compareViews = [["a", "A"], ["b", "B"]].map(([key, label]) => {
       const side = data[key];
       // an arm level: the engine's arm geometry (data.arm), and each side's arm where its path ends
@@ -884,21 +1027,32 @@
     $("compare-picture").innerHTML = data.picture
       ? `<img alt="the comparison: each profile's path and its field's activation over time" src="data:image/png;base64,${data.picture}">` : "";
     $("compare-result").scrollIntoView({ block: "nearest" });
+    if (document.activeElement === document.body || document.activeElement === $("compare-go")) $("compare-result").focus({ preventScroll: true });
   }
+  // a result is of the inputs it was asked with: changing one takes it away
+  for (const id of ["compare-level", "compare-a", "compare-b", "compare-seed"]) $(id).addEventListener("input", () => { $("compare-result").hidden = true; });
+
   // after the views' own resize handlers (which clear their canvases) have run
   window.addEventListener("resize", () => requestAnimationFrame(() => { for (const [view, side] of state.compareViews) drawCompared(view, side); }));
 
   $("compare").addEventListener("submit", async (event) => {
     event.preventDefault();
     clearErrors($("compare"));
+    if (unreadable([$("compare-seed")])) return;
     const where = $("compare-level").value;
     const seed = $("compare-seed").value;
     const body = { profile_a: $("compare-a").value, profile_b: $("compare-b").value, seed: seed === "" ? 0 : Number(seed) };
     if (where.startsWith("session:")) body.session = Number(where.slice(8)); else body.level = where;
+    const what = $("compare-level").selectedOptions[0] ? $("compare-level").selectedOptions[0].textContent : where;
+    $("compare-result").hidden = true;  // a result is only ever beside the inputs it is of
     $("compare-go").disabled = true; $("compare-go").textContent = "Comparing…";
-    try { showComparison(await api("POST", "/api/compare", body)); }
+    $("compare-busy").hidden = false; $("compare").setAttribute("aria-busy", "true");
+    try { showComparison(await api("POST", "/api/compare", body), what); }
     catch (error) { showError(error, $("compare"), $("compare-error"), (field) => (field === "session" ? $("compare-level") : null)); }
-    finally { $("compare-go").disabled = false; $("compare-go").textContent = "Compare"; }
+    finally {
+      $("compare-go").disabled = false; $("compare-go").textContent = "Compare";
+      $("compare-busy").hidden = true; $("compare").removeAttribute("aria-busy");
+    }
   });
 
   (function paint() { if (state.view) state.view.draw(); requestAnimationFrame(paint); })();

@@ -57,7 +57,11 @@ class Jobs:
     async def run(self, user: str, function: Callable[..., Any], *args: Any) -> Any:
         """``function(*args)`` in the pool; 429 while ``user`` already has ``per_user`` running."""
         if self._running[user] >= self.per_user:
-            raise Refused(f"you already have {self.per_user} comparisons or pictures being made; wait for them", status=429)
+            raise Refused(
+                f"you already have {self.per_user} comparisons or pictures being made (one asked by a page since closed or "
+                "reloaded still counts until it is done, a few seconds); wait for them and try again",
+                status=429,
+            )
         self._running[user] += 1
         try:
             return await asyncio.wrap_future(self._executor().submit(function, *args))

@@ -454,12 +454,14 @@ class LiveSessions:
                 pass
 
     # ------------------------------------------------------------------ the registry
-    def check_room(self, owner: str | None = None) -> None:
-        """Refuse (503) when the server, or this therapist, already runs the limit of live sessions."""
-        if len(self._by_id) >= self.limits.max_live_sessions:
+    def check_room(self, owner: str | None = None, replacing: int | None = None) -> None:
+        """Refuse (503) when the server, or this therapist, already runs the limit of live sessions;
+        ``replacing``: a session that ends once the new one runs (a plan moving on), not counted."""
+        running = [live for live in self._by_id.values() if live.id != replacing]
+        if len(running) >= self.limits.max_live_sessions:
             raise Refused(f"this server already runs {self.limits.max_live_sessions} live sessions (its limit); end one first", status=503)
         if owner is not None:
-            mine = sum(1 for live in self._by_id.values() if live.owner == owner)
+            mine = sum(1 for live in running if live.owner == owner)
             if mine >= self.limits.max_live_per_therapist:
                 raise Refused(f"you already run {self.limits.max_live_per_therapist} live sessions (the limit per therapist); end one first", status=429)
 
@@ -475,10 +477,12 @@ class LiveSessions:
         settings: PlaySettings | None = None,
         plan: LivePlan | None = None,
         code: str | None = None,
+        replacing: int | None = None,
     ) -> LiveSession:
         """Start a session on the least loaded worker. With ``session_id`` (its record's id) its
-        events are recorded; without, it gets a negative id and nothing is written."""
-        self.check_room(owner)
+        events are recorded; without, it gets a negative id and nothing is written.
+        ``replacing``: see ``check_room``."""
+        self.check_room(owner, replacing)
         recorded = session_id is not None
         if session_id is None:
             session_id, self._next_local_id = self._next_local_id, self._next_local_id - 1

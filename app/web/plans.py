@@ -32,16 +32,18 @@ async def start_step(
     child: str | None,
     settings: PlaySettings,
     code: str | None = None,
+    replacing: int | None = None,
 ) -> LiveSession:
-    """Record and start one session (a plan's current step, or a lone session)."""
-    live_sessions.check_room(owner)  # refused before anything is recorded
+    """Record and start one session (a plan's current step, or a lone session); ``replacing``:
+    the step it follows, which ends once it runs (so it takes no place of its own)."""
+    live_sessions.check_room(owner, replacing)  # refused before anything is recorded
     live_sessions.check_store()
     plan_record = None if plan is None else (plan.id, plan.step, plan.steps)
     recorder = await run_in_threadpool(records.start_session, level, profile, seed, child=child, plan=plan_record)
     try:
         return await live_sessions.start(
             level, profile, seed, session_id=recorder.session_id, owner=owner, child=child,
-            settings=settings, plan=plan, code=code,
+            settings=settings, plan=plan, code=code, replacing=replacing,
         )
     except Exception:
         # refused after all (another request took the last place, no worker): the record is
@@ -70,7 +72,7 @@ async def advance(live_sessions: LiveSessions, records: TherapistStore, live: Li
         nxt = await start_step(
             live_sessions, records, following, following.level, following.profile,
             int(live.described.get("seed", 0)), owner=live.owner or "", child=live.child,
-            settings=live.settings, code=live.code,
+            settings=live.settings, code=live.code, replacing=live.id,
         )
     except Exception:
         live.moving_on = False  # not moved on (a limit, the store away): it may be tried again

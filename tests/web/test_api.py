@@ -385,3 +385,80 @@ def test_a_level_kept_from_before_the_arm_rules_opens_and_starting_it_says_to_ed
     assert started.status_code == 422, started.text
     assert "shoulder turns" in started.text and "edit it" in started.text
     assert ana.get("/api/sessions/live").json() == []  # nothing started
+
+
+def _old_level(name: str, items: list[dict]) -> dict:
+    """An arm level as a store kept it before the current rules (no ``rules`` key)."""
+    from game.levels import builtin_level
+
+    old = {key: value for key, value in builtin_level("grasp-the-toy").to_json().items() if key != "rules"}
+    return {**old, "name": name, "items": items}
+
+
+def test_mending_a_level_from_before_the_rules_leaves_out_what_they_refuse(ana):
+    """The page's way to edit a level kept from before the current rules: the block the arm
+    grasping the toy would touch is left out (and named), the rest kept, and the level plays."""
+    from game.levels import recorded_level
+
+    toy = {"kind": "target", "x": -0.05, "y": 0.57, "radius": 0.03}
+    cup = {"kind": "circle", "x": 0.3, "y": 0.45, "radius": 0.04}
+    block = {"kind": "box", "x": -0.05, "y": 0.51, "width": 0.04, "height": 0.04}
+    ana.app.state.store.save_level(recorded_level(_old_level("old-block", [toy, block, cup])), therapist="ana")
+    assert "old-block" in ana.get("/api/levels").json()["needs_edit"]
+    assert ana.post("/api/sessions", json={"level": "old-block"}).status_code == 422
+
+    mended = ana.post("/api/levels/old-block/mend")
+    assert mended.status_code == 200, mended.text
+    body = mended.json()
+    assert len(body["left_out"]) == 1 and body["left_out"][0].startswith("box at (-0.05, 0.51)") and "too near item 1" in body["left_out"][0]
+    assert [item["kind"] for item in body["level"]["items"]] == ["target", "circle"] and body["level"]["rules"] == 2
+    assert "old-block" not in ana.get("/api/levels").json()["needs_edit"]
+    kept = ana.get("/api/levels/old-block").json()
+    assert kept["items"] == body["level"]["items"]
+    started = ana.post("/api/sessions", json={"level": "old-block"})
+    assert started.status_code == 201, started.text
+
+
+def test_a_level_whose_last_toy_is_refused_cannot_be_mended_and_is_left_as_it_was(ana):
+    from game.levels import recorded_level
+
+    ana.app.state.store.save_level(recorded_level(_old_level("old-arm", [{"kind": "target", "x": 0.45, "y": 0.1}])), therapist="ana")
+    before = ana.get("/api/levels/old-arm").json()
+    refused = ana.post("/api/levels/old-arm/mend")
+    assert refused.status_code == 422 and "shoulder turns" in refused.text and "make it anew" in refused.text
+    assert ana.get("/api/levels/old-arm").json() == before
+    assert ana.post("/api/levels/grasp-the-toy/mend").status_code == 422  # a built-in follows the rules already
+    assert ana.post("/api/levels/nothing-here/mend").status_code == 404
+
+
+def test_a_sessions_layout_is_kept_as_a_level(app, ana):
+    """The page's "Keep the layout as level": a live session's layout as it is now, under the
+    current rules, replacing a level of that name; someone else's session is 404."""
+    sid = ana.post("/api/sessions", json={"level": "free-play", "seed": 1}).json()["id"]
+    placed = ana.post(f"/api/sessions/{sid}/commands", json={"place": {"kind": "box", "x": 0.45, "y": 0.1, "width": 0.1, "height": 0.05}})
+    assert placed.status_code == 200, placed.text
+    kept = ana.post("/api/levels/keep", json={"session": sid, "name": "my-box", "title": "A box"})
+    assert kept.status_code == 201, kept.text
+    level = ana.get("/api/levels/my-box").json()
+    assert level["title"] == "A box" and level["rules"] == 2
+    assert {"kind": "box", "x": 0.45, "y": 0.1} .items() <= level["items"][-1].items()
+    again = ana.post("/api/levels/keep", json={"session": sid, "name": "my-box", "title": "Renamed"})
+    assert again.status_code == 201 and ana.get("/api/levels/my-box").json()["title"] == "Renamed"
+    assert [lv["name"] for lv in ana.get("/api/levels").json()["custom"]].count("my-box") == 1
+    for bad, words in [({"name": "Bad Name"}, "name"), ({"name": "free-play"}, "built-in"), ({"name": "x", "title": "a\u202eb"}, "direction")]:
+        refused = ana.post("/api/levels/keep", json={"session": sid, **bad})
+        assert refused.status_code == 422 and words in refused.text, refused.text
+    ben = login(app, "ben", enter=False)
+    try:
+        assert ben.post("/api/levels/keep", json={"session": sid, "name": "mine"}).status_code == 404
+        assert ben.get("/api/levels").json()["custom"] == []
+    finally:
+        ben.close()
+
+
+def test_a_nickname_or_title_with_a_direction_override_is_refused(ana):
+    """U+202E reversed the text after it in the page's table cell."""
+    refused = ana.post("/api/children", json={"code": "C-9004", "nickname": "Sky\u202eyks"})
+    assert refused.status_code == 422 and "direction-override" in refused.json()["error"]
+    assert ana.get("/api/children").json() == []
+    assert ana.post("/api/children", json={"code": "C-9005", "nickname": "سما"}).status_code == 201  # right-to-left text itself is fine

@@ -231,3 +231,28 @@ def test_two_next_presses_at_once_move_a_plan_on_once(ana):
     assert [(s["plan"]["step"], s["code"]) for s in lives] == [(2, started["code"])]
     shown = ana.get(f"/api/plans/{started['plan']['id']}").json()
     assert len([s for s in ana.get("/api/sessions").json() if s["plan"]]) == 2 and shown["steps"][1]["session_id"] == moved[0].id
+
+
+def test_a_plan_moves_on_at_the_live_session_limit(database_url):
+    """Moving a plan on ends one session and starts one, so it takes no new place: at the
+    therapist's limit ▶▶ still works (it was refused as if it added a session)."""
+    from app.web.live import Limits
+    from app.web.main import Settings, create_app
+    from support import login
+
+    add_therapist(database_url, "ana")
+    app = create_app(Settings(database_url=database_url, limits=Limits(max_live_per_therapist=2)))
+    client = login(app, "ana")
+    try:
+        plan = [{"level": AHEAD, "profile": "typical", "attempt_s": 30}, {"level": "free-play", "profile": "typical"}]
+        started = client.post("/api/sessions", json={"plan": plan}).json()
+        assert client.post("/api/sessions", json={"level": "free-play"}).status_code == 201  # the limit reached
+        assert client.post("/api/sessions", json={"level": "free-play"}).status_code == 429
+        assert client.post(f"/api/sessions/{started['id']}/commands", json={"go": True}).status_code == 200
+        wait_for(lambda: ask(client, started["id"])["state"] == "reached", timeout=60)
+        moved = client.post(f"/api/sessions/{started['id']}/next")
+        assert moved.status_code == 200, moved.text
+        assert len(client.get("/api/sessions/live").json()) == 2  # still at the limit: one ended, one started
+        assert client.post("/api/sessions", json={"level": "free-play"}).status_code == 429
+    finally:
+        client.__exit__(None, None, None)

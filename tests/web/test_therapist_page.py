@@ -259,7 +259,7 @@ def test_an_ended_session_greys_its_controls_and_shows_each_event_once_also_afte
         # depending on how fast the stop gets through (4 against 3 + 2 on a loaded machine)
         texts = page.evaluate("[...document.querySelectorAll('#live-events li')].map(li => li.textContent)")
         assert len(final) == len(set(final)) and set(before) < set(final), (before, final)
-        assert sum(" s started" in text for text in texts) == 2, texts
+        assert sum(" s Go (attempt" in text for text in texts) == 2, texts
         assert "not connected" not in page.inner_text("#live")
         assert page.evaluate("window.bindbot.link.stopped")
 
@@ -372,7 +372,8 @@ def test_a_two_level_plan_moves_on_to_its_next_level_and_ends_with_its_summary(d
         assert page.input_value("#live-profile-select") == "visual-delayed"
         page.click("#live-go")
         page.wait_for_function("window.bindbot.frame.state === 'reached'", timeout=40_000)
-        assert page.locator("#live-next").is_disabled()  # the last level
+        assert page.locator("#live-next").is_disabled()  # the last level, and the page says so
+        page.wait_for_selector("#live-plan-note:has-text(\"the plan's last level\")")
         page.click("#live-end")
         summary = page.locator("#live-plan-summary")
         summary.wait_for()
@@ -655,9 +656,9 @@ def test_a_delay_slider_held_by_the_keyboard_is_not_moved_back_and_its_tunes_are
         assert values == sorted(values), values  # never pulled back
         assert page.input_value("#vd") == "3" and page.inner_text("#vd-out") == "3"
         assert server.ask(session, "describe")["profile"]["visual_delay_s"] == 3.0
-        page.wait_for_function("[...document.querySelectorAll('#live-events li')].some(li => li.textContent.includes('profile_changed'))")
+        page.wait_for_function("[...document.querySelectorAll('#live-events li')].some(li => li.textContent.includes('profile now'))")
         page.wait_for_timeout(500)
-        changes = page.evaluate("[...document.querySelectorAll('#live-events li')].filter(li => li.textContent.includes('profile_changed')).length")
+        changes = page.evaluate("[...document.querySelectorAll('#live-events li')].filter(li => li.textContent.includes('profile now')).length")
         assert 1 <= changes <= 5, changes
         assert float(page.input_value("#vd")) == 3.0  # and the last echo leaves it there
         assert page.inner_text("#live-error") == ""
@@ -694,7 +695,10 @@ def test_a_phone_never_scrolls_the_page_sideways(database, width, height):
     with live_server(database) as server, browser_page(width, height, mobile=True) as page:
         client = server.login("ana")
         client.post("/api/children", json={"code": "C-0042", "nickname": "Sky"})
+        long_title = "A level with the longest title a therapist may give it, eighty characters in all"[:80]
+        assert client.post("/api/levels", json={**AHEAD, "name": "long-title", "title": long_title}).status_code == 201
         log_in(page, server)
+        page.locator("#plan-steps .plan-level").first.select_option("long-title")  # a box that grew with its title widened the page
         start_on_page(page, "around-the-block", child="C-0042", ghost="proprio-delayed")
         page.wait_for_selector("#history button[data-watch]")
         page.wait_for_selector("#children tr[data-child='C-0042']")
@@ -707,3 +711,74 @@ def test_a_phone_never_scrolls_the_page_sideways(database, width, height):
         for table in ("#children", "#history"):  # each table's box scrolls, not the page
             holder = page.locator(f".table-box:has({table})").bounding_box()
             assert holder["x"] + holder["width"] <= width + 0.5, (table, holder)
+
+
+def test_enter_in_a_plan_row_starts_the_plan_and_unreadable_numbers_are_said_not_defaulted(database):
+    """Enter in a plan row's box submitted the form through its first button, the single level's
+    Start, and a number box holding "4-" (the browser reads it as empty) started a session on
+    the default: now Enter starts the plan, and text that is not a number is said beside its box."""
+    with live_server(database) as server, browser_page(1280, 1000) as page:
+        client = server.login("ana")
+        log_in(page, server)
+        for box, typed, good in (("#start-seed", "4-", "0"), ("#start-attempt", "--30", "45")):
+            page.fill(box, "")
+            page.locator(box).press_sequentially(typed)
+            page.click("#start-go")
+            assert "not a number" in error_beside(page, box)
+            assert client.get("/api/sessions").json() == []  # nothing started
+            page.fill(box, good)
+        row = page.locator("#plan-steps li").nth(1)
+        row.locator(".plan-attempt").fill("")
+        row.locator(".plan-attempt").press_sequentially("1e")
+        row.locator(".plan-attempt").press("Enter")
+        page.wait_for_selector("#plan-steps li:nth-child(2) .plan-attempt[aria-invalid='true']")
+        assert "not a number" in row.inner_text() and client.get("/api/sessions").json() == []
+        row.locator(".plan-attempt").fill("20")
+        row.locator(".plan-attempt").press("Enter")
+        page.wait_for_function("window.bindbot.live !== null && window.bindbot.live.plan !== null")
+        started = client.get("/api/sessions").json()
+        assert len(started) == 1 and started[0]["plan"] is not None, started
+        assert page.evaluate("document.activeElement.id") == "live-title"  # focus follows to what started
+
+
+def test_a_level_from_before_the_rules_says_why_and_is_mended_on_the_page_and_a_layout_is_kept_as_a_level(database):
+    """The page had no way to edit a level: a kept level today's rules refuse says why under its
+    box, in words, and "Leave out what they refuse" mends it; a watched session's layout is
+    kept as a level of one's own."""
+    from game.levels import builtin_level, recorded_level
+    from game.store import Store
+
+    old = {key: value for key, value in builtin_level("grasp-the-toy").to_json().items() if key != "rules"}
+    toy, cup = old["items"]
+    block = {"kind": "box", "x": toy["x"], "y": toy["y"] - 0.06, "width": 0.04, "height": 0.04}
+    store = Store(database)
+    store.save_level(recorded_level({**old, "name": "old-arm", "title": "Old arm", "items": [toy, block, cup]}), therapist="ana")
+    store.close()
+    with live_server(database) as server, browser_page(360, 640, mobile=True) as page:
+        client = server.login("ana")
+        log_in(page, server)
+        page.select_option("#start-level", "old-arm")
+        note = page.locator(".field:has(#start-level) .level-note")
+        note.wait_for()
+        words = note.inner_text()
+        assert "Needs an edit" in words and "the block at (-0.05, 0.51)" in words and "the toy (piece 1)" in words, words
+        assert "item 1" not in words and "box at" not in words and "edit it)" not in words
+        page.click("#start-go")  # still refused, and the error stands beside the Level box
+        assert "too near" in error_beside(page, "#start-level")
+        note.locator("button.mend").click()
+        page.wait_for_selector(".field:has(#start-level) .mend-done:has-text('left out 1 piece')")
+        assert note.count() == 0 and "(needs an edit)" not in page.inner_text("#start-level")
+        assert [item["kind"] for item in client.get("/api/levels/old-arm").json()["items"]] == ["target", "circle"]
+        session = start_on_page(page, "free-play")
+        assert client.post(f"/api/sessions/{session}/commands", json={"place": {"kind": "box", "x": 0.45, "y": 0.1}}).status_code == 200
+        page.fill("#keep-name", "Bad Name")
+        page.click("#keep-go")
+        assert "name" in error_beside(page, "#keep-name").lower()
+        page.fill("#keep-name", "my-box")
+        page.fill("#keep-level-title", "My box")
+        page.click("#keep-go")
+        page.wait_for_selector("#keep-done:has-text('Kept as')")
+        assert page.locator("#start-level option[value='my-box']").count() == 1
+        assert client.get("/api/levels/my-box").json()["items"][-1]["x"] == 0.45
+        assert page.evaluate("document.documentElement.scrollWidth") <= 360
+        assert_accessible(page)

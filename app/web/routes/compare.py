@@ -52,6 +52,16 @@ def recorded_layout(records: TherapistStore, session_id: int) -> Level:
     return layout.as_level(level)
 
 
+async def session_layout(session_id: int, user: str, records: TherapistStore, live_sessions: Any) -> Level:
+    """One of your sessions' layout: a live one's as it is now, else as it ended (404 for anyone
+    else's session, like one that does not exist)."""
+    await run_in_threadpool(records.check_session, session_id)
+    live = live_sessions.get(session_id)
+    if live is not None and live.owner == user:
+        return parse_level(await live_sessions.ask(live, "layout"), "session.layout")
+    return await run_in_threadpool(recorded_layout, records, session_id)
+
+
 def kept_rows(n: int, limit: int = MAX_POINTS) -> list[int]:
     """The rows a decimated trajectory of ``n`` rows keeps: every k-th, and always the last."""
     rows = list(range(0, n, max(1, -(-n // limit))))
@@ -116,7 +126,6 @@ async def compare_profiles(body: CompareBody, user: User, records: Records, live
         a = resolve_profile(records, body.profile_a, "body.profile_a")
         b = resolve_profile(records, body.profile_b, "body.profile_b")
         if body.session is not None:
-            records.check_session(body.session)
             return a, b, None
         if body.level is None:
             raise GameError("body.level: give a level (a name or a level object) or a session")
@@ -124,11 +133,7 @@ async def compare_profiles(body: CompareBody, user: User, records: Records, live
 
     profile_a, profile_b, level = await run_in_threadpool(resolve)
     if level is None:
-        live = live_sessions.get(body.session)
-        if live is not None and live.owner == user:  # live: its layout now
-            level = parse_level(await live_sessions.ask(live, "layout"), "session.layout")
-        else:
-            level = await run_in_threadpool(recorded_layout, records, body.session)
+        level = await session_layout(body.session, user, records, live_sessions)
     played = await pool.run(user, jobs.comparison, level.to_json(), profile_a.model_dump(mode="json"), profile_b.model_dump(mode="json"), body.seed, body.picture)
     return {
         "level": level.to_json(),

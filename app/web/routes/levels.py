@@ -6,11 +6,14 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, status
 from fastapi import Path as FastPath
+from fastapi.concurrency import run_in_threadpool
+from pydantic import BaseModel, ConfigDict, Field
 
-from app.web.deps import Records
-from game.levels import BUILTIN_ORDER, builtin_levels, parse_level, recorded_level, under_current_rules
-from game.profiles import NAME_PATTERN  # levels' names follow the same rule
-from game.validation import GameError
+from app.web.deps import Live, Records, User
+from app.web.routes.compare import session_layout
+from game.levels import BUILTIN_ORDER, Level, builtin_levels, mended, parse_level, recorded_level, under_current_rules
+from game.profiles import NAME_PATTERN, Name  # levels' names follow the same rule
+from game.validation import GameError, text
 
 StoredName = Annotated[str, FastPath(pattern=NAME_PATTERN, description="a built-in's name or one of yours")]
 router = APIRouter(prefix="/api/levels", tags=["levels"])
@@ -41,11 +44,41 @@ def _refused(definition: dict[str, Any]) -> str | None:
 @router.post("", status_code=status.HTTP_201_CREATED)
 def save_level(records: Records, level: Annotated[dict[str, Any], Body()]) -> dict[str, Any]:
     # game's own validation gives the one-line, field-naming message (-> 422)
-    parsed = parse_level(level, "body")
-    if parsed.name in builtin_levels():
-        raise GameError(f"body.name: {parsed.name!r} is a built-in level; choose another name")
-    records.save_level(parsed)
-    return parsed.to_json()
+    return _keep(records, parse_level(level, "body"))
+
+
+def _keep(records: Records, level: Level) -> dict[str, Any]:
+    if level.name in builtin_levels():
+        raise GameError(f"body.name: {level.name!r} is a built-in level; choose another name")
+    records.save_level(level)
+    return level.to_json()
+
+
+class KeepBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    session: Annotated[int, Field(ge=1, le=2**63 - 1, strict=True, description="one of your sessions")]
+    name: Name
+    title: text(80) = ""
+
+
+@router.post("/keep", status_code=status.HTTP_201_CREATED)
+async def keep_layout(body: KeepBody, user: User, records: Records, live_sessions: Live) -> dict[str, Any]:
+    """One of your sessions' layout (a live one's as it is now, else as it ended) kept as one of
+    your levels, under ``name`` (replacing a level of yours of that name) and the current rules."""
+    layout = await session_layout(body.session, user, records, live_sessions)
+    level = parse_level({**layout.to_json(), "name": body.name, "title": body.title}, "body")
+    return await run_in_threadpool(_keep, records, level)
+
+
+@router.post("/{name}/mend")
+def mend_level(name: StoredName, records: Records) -> dict[str, Any]:
+    """One of your levels kept from before the current level rules, made under them by leaving
+    out the pieces they refuse, and kept under its name; ``left_out``: what was left out and why."""
+    if name in builtin_levels():
+        raise GameError(f"path.name: {name!r} is a built-in level: it follows the current rules already")
+    level, left_out = mended(records.load_level(name), "level")
+    records.save_level(level)
+    return {"level": level.to_json(), "left_out": left_out}
 
 
 @router.get("/{name}")
