@@ -476,6 +476,9 @@ def recorded_level(data: Any, root: str = "level") -> Level:
     levels said so under the first (so an old record replays as it was played)."""
     if isinstance(data, dict) and "rules" not in data:
         data = {**data, "rules": 1}
+    rules = data.get("rules") if isinstance(data, dict) else None
+    if isinstance(rules, int) and not isinstance(rules, bool) and rules > RULES:
+        raise GameError(f"{root}.rules: the level was made by a newer bindbot (level rules {rules}; this one knows up to {RULES})")
     return validate(Level, data, root)
 
 

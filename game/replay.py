@@ -55,7 +55,10 @@ def replay_record(record: dict[str, Any]) -> PlayResult:
     try:
         spec = record["replay"]
         level = recorded_level(spec["level"], "replay.level")
-        profile = parse_profile(spec["profile"], "replay.profile")
+        try:
+            profile = parse_profile(spec["profile"], "replay.profile")
+        except GameError as error:  # the first version's cue fields (near_amplitude, ...)
+            raise GameError(f"{error} (the session was recorded by an older bindbot whose profile fields this one does not read: it cannot be replayed)") from None
         return replay(level, profile, int(spec["seed"]), spec["timeline"], int(spec["steps"]))
     except KeyError as error:
         raise GameError(f"replay: the record lacks {error.args[0]!r}") from None

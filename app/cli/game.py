@@ -153,12 +153,12 @@ def _guarded(handler: Callable[[argparse.Namespace], int]) -> Callable[[argparse
     """Game errors (bad input, unknown ids, an unreachable database) as one-line errors."""
 
     def run(args: argparse.Namespace) -> int:
-        from game.store import StoreUnavailable
+        from game.store import Conflict, StoreUnavailable
         from game.validation import GameError
 
         try:
             return handler(args)
-        except StoreUnavailable as error:
+        except (StoreUnavailable, Conflict) as error:
             print(f"bindbot: error: {error}", file=sys.stderr)
             return 1
         except GameError as error:

@@ -148,7 +148,7 @@ def _serve(args: argparse.Namespace) -> int:
 
 def _therapist_create(args: argparse.Namespace) -> int:
     from app.web.auth import AccountError, check_username, create_therapist
-    from game.store import Store
+    from game.store import Conflict, Store
 
     try:
         check_username(args.name)
@@ -175,6 +175,8 @@ def _therapist_create(args: argparse.Namespace) -> int:
         create_therapist(store, args.name, password, replace=args.reset_password)
     except AccountError as error:
         raise UsageError(str(error)) from None
+    except Conflict:  # another program made this account at the same moment
+        raise UsageError(f"therapist {args.name!r} exists already (made just now by another program)") from None
     finally:
         store.close()
     print(f"bindbot: therapist {args.name!r} {'updated' if args.reset_password else 'created'}")

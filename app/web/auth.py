@@ -46,7 +46,7 @@ class AccountError(ValueError):
 
 
 def check_username(name: str) -> str:
-    if not re.match(USERNAME_PATTERN, name):
+    if not re.fullmatch(USERNAME_PATTERN, name):  # re.match's $ would let a trailing newline through
         raise AccountError(f"therapist name {name!r}: use 2-32 of a-z 0-9 . _ - (starting with a letter or digit)")
     return name
 

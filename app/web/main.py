@@ -272,12 +272,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return _invalid_input(text, [{"loc": where.split(".") if message else [], "msg": message or text, "type": "value_error"}])
 
     @app.exception_handler(SQLAlchemyError)
-    async def _store_error(_request: Request, error: SQLAlchemyError) -> JSONResponse:
+    async def _store_error(request: Request, error: SQLAlchemyError) -> JSONResponse:
         # a REST read or write the database could not take (locked, full, read-only, away):
         # 503 with the same typed condition the live path reports; the transaction was rolled back
         if isinstance(error, IntegrityError):
             return _error(409, "that conflicts with a record made meanwhile; reload and try again")
+        if "NUL (0x00)" in str(error):  # PostgreSQL takes no NUL in text, not even in a lookup: bad input, not a store down
+            return _error(422, "a value holds a NUL character (\\x00), which no name or text here may hold; nothing was changed")
         condition = classify(error)
+        if condition.kind == "read-only":  # its pooled connections keep the read-only default: fresh ones next time
+            request.app.state.store.engine.dispose()
         return _error(503, f"store unavailable ({condition.kind}): {condition.message}; nothing was changed", store=condition.to_json())
 
     @app.exception_handler(Conflict)

@@ -11,18 +11,19 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-from sqlalchemy.exc import SQLAlchemyError
+from sqlalchemy.exc import IntegrityError, OperationalError, SQLAlchemyError
 from sqlalchemy.orm import Session, sessionmaker
 
 from game.levels import Level
 from game.profiles import Profile
 from game.session import Event
 from game.store import repository
-from game.store.database import database_url, describe_url, make_engine, upgrade
+from game.store.database import NewerSchema, database_url, describe_url, make_engine, upgrade
 from game.store.models import PlaySessionRecord, Therapist
 from game.store.repository import NotFound
 from game.store.scoped import Conflict, TherapistStore
@@ -31,8 +32,16 @@ from game.validation import GameError
 __all__ = ["Conflict", "NotFound", "SessionRecorder", "Store", "StoreUnavailable", "TherapistStore"]
 
 
+log = logging.getLogger(__name__)
+
+
 class StoreUnavailable(GameError):
     """The database cannot be opened or reached."""
+
+
+def _reason(error: SQLAlchemyError) -> str:
+    """The database's own first line, without SQLAlchemy's statement and parameters."""
+    return str(getattr(error, "orig", None) or error).strip().splitlines()[0]
 
 
 class SessionRecorder:
@@ -70,12 +79,26 @@ class Store:
         self.url = database_url(url)
         try:
             self.engine = make_engine(self.url, busy_timeout_s=busy_timeout_s)
-            upgrade(self.engine)
+            try:
+                upgrade(self.engine)
+            except OperationalError as error:
+                if "already exists" not in str(error):
+                    raise
+                upgrade(self.engine)  # SQLite: another process made the schema at this very moment
+        except NewerSchema as error:
+            raise StoreUnavailable(f"cannot open the database {describe_url(self.url)}: {error}") from None
         except SQLAlchemyError as error:
-            reason = str(getattr(error, "orig", None) or error).strip().splitlines()[0]
-            raise StoreUnavailable(f"cannot open the database {describe_url(self.url)}: {reason}") from None
+            raise StoreUnavailable(f"cannot open the database {describe_url(self.url)}: {_reason(error)}") from None
         self._sessionmaker = sessionmaker(self.engine, expire_on_commit=False)
-        self.interrupted: list[int] = self.recover() if recover else []
+        self.interrupted: list[int] = []
+        if recover:
+            try:
+                self.interrupted = self.recover()
+            except SQLAlchemyError as error:  # a full disk, a read-only database: the records can still be read
+                log.warning(
+                    "bindbot: the records cannot be written now (%s); sessions left running by a stopped process "
+                    "are marked interrupted at the next start that can write", _reason(error)
+                )
 
     def close(self) -> None:
         self.engine.dispose()
@@ -121,9 +144,14 @@ class Store:
 
     @contextmanager
     def transaction(self) -> Iterator[Session]:
-        """A unit of work: committed on success, rolled back on any error."""
-        with self._sessionmaker() as db, db.begin():
-            yield db
+        """A unit of work: committed on success, rolled back on any error. A unique name taken by
+        another process at the same moment is a Conflict, one line (the raw error's parameters
+        could hold a password's hash)."""
+        try:
+            with self._sessionmaker() as db, db.begin():
+                yield db
+        except IntegrityError:
+            raise Conflict("that conflicts with a record made at the same moment (a name or code another program took just now); try again") from None
 
     def recover(self) -> list[int]:
         """Mark sessions whose recording process died as ``interrupted``; returns their ids."""

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from sqlalchemy import Engine, create_engine, event, inspect, text
 from sqlalchemy.engine import make_url
@@ -49,6 +49,11 @@ def describe_url(url: str) -> str:
 # growth with SQLITE_FULL). The errors are SQLite's, so the server's handling is the real one.
 ENV_FAULTS = "BINDBOT_STORE_FAULTS"
 
+# PostgreSQL's own limits (SQLite has its busy timeout): see _postgres_limits
+STATEMENT_TIMEOUTS = 20  # a statement may run this many lock waits
+MIN_STATEMENT_S = 5.0
+CONNECT_TIMEOUT_S = 10  # libpq's connect_timeout, whole seconds
+
 
 def make_engine(url: str | None = None, *, busy_timeout_s: float = 30.0, pool_size: int | None = None) -> Engine:
     """An engine for ``url``. ``busy_timeout_s``: how long an SQLite write waits for another
@@ -66,7 +71,22 @@ def make_engine(url: str | None = None, *, busy_timeout_s: float = 30.0, pool_si
             event.listen(engine, "begin", _inject_faults)
         return engine
     options = {} if pool_size is None else {"pool_size": pool_size, "max_overflow": 0}
-    return create_engine(url, pool_pre_ping=True, **options)
+    return create_engine(url, pool_pre_ping=True, connect_args=_postgres_limits(parsed, busy_timeout_s), **options)
+
+
+def _postgres_limits(parsed: Any, busy_timeout_s: float) -> dict[str, Any]:
+    """A lock held by another program fails a statement after ``busy_timeout_s`` ("locked",
+    SQLSTATE 55P03), as SQLite's busy timeout does, and no statement runs past
+    STATEMENT_TIMEOUTS times that (at least MIN_STATEMENT_S): without them a record write
+    behind a table lock waited for ever while the game went on. Options the URL gives come first."""
+    if parsed.get_backend_name() != "postgresql":
+        return {}
+    busy_ms = max(1, int(busy_timeout_s * 1000))
+    statement_ms = max(int(MIN_STATEMENT_S * 1000), busy_ms * STATEMENT_TIMEOUTS)
+    ours = f"-c lock_timeout={busy_ms} -c statement_timeout={statement_ms}"
+    given = parsed.query.get("options")
+    given = " ".join(given) if isinstance(given, tuple) else given
+    return {"options": f"{given} {ours}" if given else ours, "connect_timeout": CONNECT_TIMEOUT_S}
 
 
 def _sqlite_pragmas(dbapi_connection, busy_ms: int) -> None:
@@ -118,11 +138,20 @@ def current_revision(engine: Engine) -> str | None:
 
 def upgrade(engine: Engine) -> None:
     """Bring the schema to the newest revision (nothing to do when it is there already)."""
-    if current_revision(engine) == HEAD_REVISION:
+    revision = current_revision(engine)
+    if revision == HEAD_REVISION:
         return
     from alembic import command
+    from alembic.util.exc import CommandError
 
     config = alembic_config()
-    with engine.begin() as connection:
-        config.attributes["connection"] = connection
-        command.upgrade(config, "head")
+    try:
+        with engine.begin() as connection:
+            config.attributes["connection"] = connection
+            command.upgrade(config, "head")
+    except CommandError as error:  # a revision this bindbot does not know: made by a newer one
+        raise NewerSchema(f"it was made by a newer bindbot (schema {revision}; this one knows up to {HEAD_REVISION}): use that version ({error})") from None
+
+
+class NewerSchema(Exception):
+    """The database's schema is one this bindbot does not know."""

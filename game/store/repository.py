@@ -24,7 +24,7 @@ from game.store.models import (
     Therapist,
     utc_now,
 )
-from game.validation import GameError
+from game.validation import GameError, validate
 
 
 class NotFound(GameError):
@@ -138,7 +138,10 @@ def load_profile(db: Session, name: str, therapist: Therapist | None = None) -> 
     )
     if record is None:
         raise NotFound(f"no stored profile {name!r}")
-    return Profile.model_validate(record.settings)
+    try:
+        return validate(Profile, record.settings, f"profile {name!r}")
+    except GameError as error:  # the first version's cue fields (near_amplitude, ...)
+        raise GameError(f"{error} (the profile was kept by an older bindbot in a form this one does not read: save it anew)") from None
 
 
 def save_level(db: Session, level: Level, therapist: Therapist | None = None) -> int:

@@ -10,6 +10,7 @@ account was deleted gets ``NotFound``, not a fresh therapist).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from sqlalchemy import func, select
@@ -226,8 +227,17 @@ class TherapistStore:
             return [record.settings for record in records]
 
     def save_profile(self, profile: Profile) -> None:
-        with self.store.transaction() as db:
-            repository.save_profile(db, profile, self._therapist(db))
+        self._replacing(lambda db: repository.save_profile(db, profile, self._therapist(db)))
+
+    def _replacing(self, save: Callable[[Any], Any]) -> None:
+        """A save that replaces what has its name: one made by another request at the same
+        moment (the insert's unique name taken) is replaced on the second try."""
+        try:
+            with self.store.transaction() as db:
+                save(db)
+        except Conflict:
+            with self.store.transaction() as db:
+                save(db)
 
     def load_profile(self, name: str) -> Profile:
         with self.store.transaction() as db:
@@ -237,11 +247,11 @@ class TherapistStore:
         with self.store.transaction() as db:
             owner = self._therapist(db)
             records = db.scalars(select(LevelRecord).where(LevelRecord.therapist_id == owner.id).order_by(LevelRecord.name))
-            return [record.definition for record in records]
+            # a row no bindbot wrote (not an object) is listed by its name, for needs_edit to name
+            return [record.definition if isinstance(record.definition, dict) else {"name": record.name} for record in records]
 
     def save_level(self, level: Level) -> None:
-        with self.store.transaction() as db:
-            repository.save_level(db, level, self._therapist(db))
+        self._replacing(lambda db: repository.save_level(db, level, self._therapist(db)))
 
     def load_level(self, name: str) -> Level:
         with self.store.transaction() as db:

@@ -78,8 +78,11 @@ def classify(error: BaseException) -> StoreCondition:
     text = str(getattr(error, "orig", None) or error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
     lowered = text.lower()
     code = getattr(getattr(error, "orig", None), "sqlstate", None)
-    if "locked" in lowered or code == "55P03":
-        kind: Kind = "locked"
+    if code == "57014":  # PostgreSQL's statement_timeout (database.py): it did not answer in time
+        kind: Kind = "busy"
+        message = f"the database did not answer in time ({text})"
+    elif "locked" in lowered or code == "55P03":
+        kind = "locked"
         message = f"the database is locked by another program ({text})"
     elif "full" in lowered or "no space" in lowered or code == "53100":
         kind, message = "full", f"the disk is full ({text})"
@@ -205,7 +208,7 @@ class RecordWriter:
                 self._done(batch, NotRecorded(StoreCondition("unavailable", f"the session's record cannot take it ({reason})", time.time())))
                 continue
             except SQLAlchemyError as error:
-                self._set(classify(error))
+                self._failed(error)
                 if batch.deadline is not None:  # a command's: its client hears now, not later
                     backlog.popleft()
                     self._done(batch, NotRecorded(self.condition))
@@ -259,9 +262,17 @@ class RecordWriter:
                 else:
                     row.at = utc_now()
         except SQLAlchemyError as error:
-            self._set(classify(error))
+            self._failed(error)
             return
         self._set(OK)
+
+    def _failed(self, error: SQLAlchemyError) -> None:
+        condition = classify(error)
+        if condition.kind == "read-only":
+            # a PostgreSQL connection keeps the read-only default it was opened under: fresh
+            # ones, or the writer would stay read-only after the database was made writable again
+            self._engine.dispose()
+        self._set(condition)
 
     def _set(self, condition: StoreCondition) -> None:
         previous = self.condition

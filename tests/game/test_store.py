@@ -262,3 +262,110 @@ def test_package_ships_migrations_and_data():
     needed = {p for p in needed if "__pycache__" not in p.parts}
     assert needed and needed <= shipped, sorted(str(p) for p in needed - shipped)
     assert any(p.name == "0001_initial.py" for p in shipped) and any(p.name == "alembic.ini" for p in shipped)
+
+
+# ---------------------------------------------------------------------------------- faults at the door (review r6_db)
+def test_a_store_whose_recovery_cannot_write_still_opens_for_reading(tmp_path, monkeypatch, caplog):
+    """Opening marks cut-off sessions interrupted, a write: on a full disk or a read-only
+    database that write raised a raw traceback, and not even a listing could be read."""
+    url = f"sqlite:///{tmp_path / 'r.db'}"
+    first = Store(url)
+    level, profile = builtin_level("reach-the-star"), BUILTIN_PROFILES["typical"]
+    recorder = first.start_session(level, profile, 0)
+    with first.transaction() as db:
+        db.get(PlaySessionRecord, recorder.session_id).owner = f"{socket.gethostname()}:999999999:1"
+    first.close()
+    faults = tmp_path / "faults.json"
+    faults.write_text('{"read_only": true}')
+    monkeypatch.setenv("BINDBOT_STORE_FAULTS", str(faults))
+    with caplog.at_level("WARNING"):
+        reading = Store(url)
+    assert reading.interrupted == [] and "cannot be written now" in caplog.text and "readonly" in caplog.text.lower()
+    assert [row["state"] for row in reading.list_sessions()] == ["running"]
+    reading.close()
+    faults.write_text("{}")  # writable again: the next start marks it
+    again = Store(url)
+    assert again.interrupted == [recorder.session_id]
+    again.close()
+
+
+def test_a_database_made_by_a_newer_bindbot_is_one_line(database_url):
+    store = Store(database_url)
+    with store.engine.begin() as connection:
+        connection.execute(text("UPDATE alembic_version SET version_num = '0099'"))
+    store.close()
+    from game.store import StoreUnavailable
+
+    with pytest.raises(StoreUnavailable) as raised:
+        Store(database_url)
+    assert "made by a newer bindbot (schema 0099; this one knows up to" in str(raised.value) and "\n" not in str(raised.value)
+
+
+def test_a_name_taken_at_the_same_moment_is_a_conflict_without_the_rows_values(store):
+    """The loser of a race on a unique name got a raw IntegrityError, whose parameters showed a
+    new account's password hash."""
+    from game.store import Conflict
+    from game.store.models import Therapist
+
+    store.set_password_hash("ana", "$argon2id$secret-hash")
+    with pytest.raises(Conflict) as raised:
+        with store.transaction() as db:
+            db.add(Therapist(username="ana", password_hash="$argon2id$other-secret"))
+    assert "secret" not in str(raised.value) and "at the same moment" in str(raised.value)
+
+
+def test_a_kept_profile_in_a_form_this_bindbot_does_not_read_is_a_game_error(store):
+    from game.store.models import ProfileRecord
+    from game.validation import GameError
+
+    settings = BUILTIN_PROFILES["typical"].model_dump(mode="json")
+    settings = {**settings, "name": "slowvis", "visual_cue": {**settings["visual_cue"], "near_amplitude": 3.0}}
+    with store.transaction() as db:
+        db.add(ProfileRecord(name="slowvis", therapist_id=None, settings=settings))
+    with pytest.raises(GameError) as raised:
+        store.load_profile("slowvis")
+    assert "near_amplitude" in str(raised.value) and "older bindbot" in str(raised.value)
+
+
+def test_a_postgres_lock_fails_a_write_after_the_busy_timeout_as_locked(database_url):
+    """On PostgreSQL a write behind another program's table lock waited for ever (no
+    lock_timeout): it now fails after the busy timeout, as SQLite's does, and says "locked"."""
+    if not database_url.startswith("postgresql"):
+        pytest.skip("PostgreSQL's lock_timeout")
+    import time
+
+    from sqlalchemy.exc import OperationalError
+
+    from game.store.writer import classify
+
+    Store(database_url).close()
+    locker = create_engine(database_url.replace("postgresql://", "postgresql+psycopg://", 1) if database_url.startswith("postgresql://") else database_url)
+    quick = Store(database_url, busy_timeout_s=0.3)
+    import threading
+
+    locked, release = threading.Event(), threading.Event()
+
+    def hold() -> None:  # the other program: the lock for 10 s at most, so a regression fails rather than hangs
+        with locker.connect() as holder:
+            holder.execute(text("BEGIN"))
+            holder.execute(text("LOCK TABLE events IN ACCESS EXCLUSIVE MODE"))
+            locked.set()
+            release.wait(10.0)
+            holder.execute(text("ROLLBACK"))
+
+    holder = threading.Thread(target=hold)
+    holder.start()
+    try:
+        assert locked.wait(10.0)
+        began = time.monotonic()
+        with pytest.raises(OperationalError) as raised:
+            with quick.transaction() as db:
+                db.execute(select(func.count()).select_from(EventRecord)).scalar()
+        waited = time.monotonic() - began
+        assert waited < 5.0, waited  # a bound, not a timing: without lock_timeout it waits until the lock is gone
+        assert classify(raised.value).kind == "locked"
+    finally:
+        release.set()
+        holder.join()
+        quick.close()
+        locker.dispose()

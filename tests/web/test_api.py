@@ -462,3 +462,38 @@ def test_a_nickname_or_title_with_a_direction_override_is_refused(ana):
     assert refused.status_code == 422 and "direction-override" in refused.json()["error"]
     assert ana.get("/api/children").json() == []
     assert ana.post("/api/children", json={"code": "C-9005", "nickname": "سما"}).status_code == 201  # right-to-left text itself is fine
+
+
+def test_a_nul_in_a_name_looked_up_is_bad_input_not_a_store_down(ana):
+    """PostgreSQL refuses NUL in any text, a lookup too: that was a 503 "cannot be written"."""
+    for path, body in (("/api/sessions", {"level": "my\u0000level"}), ("/api/sessions", {"profile": "p\u0000"}), ("/api/sessions", {"child": "C-\u0000"})):
+        answer = ana.post(path, json=body)
+        assert answer.status_code in (404, 422), (body, answer.status_code, answer.text)
+    assert ana.get("/api/health").json()["status"] == "ok"
+
+
+def test_a_kept_level_that_does_not_read_or_is_newer_is_listed_with_words_not_a_500(ana):
+    from sqlalchemy import insert, select
+
+    from game.store.models import LevelRecord, Therapist
+
+    store = ana.app.state.store
+    newer = {**_old_level("from-later", [{"kind": "target", "x": -0.05, "y": 0.57}]), "rules": 3}
+    with store.transaction() as db:
+        owner = db.scalar(select(Therapist).where(Therapist.username == "ana"))
+        db.execute(insert(LevelRecord).values(name="not-an-object", therapist_id=owner.id, definition=[1, 2]))
+        db.execute(insert(LevelRecord).values(name="from-later", therapist_id=owner.id, definition=newer))
+    listed = ana.get("/api/levels")
+    assert listed.status_code == 200, listed.text
+    needs = listed.json()["needs_edit"]
+    assert "not-an-object" in needs and "made by a newer bindbot (level rules 3" in needs["from-later"]
+
+
+def test_an_account_name_with_a_trailing_newline_is_refused():
+    """re.match's "$" matched before a final newline: "ana\\n" made a second account shown as "ana"."""
+    from app.web.auth import AccountError, check_username
+
+    check_username("ana")
+    for bad in ("ana\n", "ana\r\n", "a", "Ana"):
+        with pytest.raises(AccountError):
+            check_username(bad)
