@@ -7,10 +7,11 @@ import sys
 from pathlib import Path
 
 from app.cli.input import UsageError, check_scheduler
-from app.cli.output import check_out_dir, staged
+from app.cli.output import holding, staged, staging
 from engine.experiments.registry import CHOICES, EPUCK_NAMES, NAMES, min_trials
 
 MAX_TRIALS = 1000
+MAX_SEED = 2**32 - 1  # the range run and sweep take (numpy's seeds)
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -44,16 +45,17 @@ def _experiment(args: argparse.Namespace) -> int:
         for name in runs:
             if args.trials < min_trials(name):
                 raise UsageError(f"--trials: {name} needs at least {min_trials(name)} per condition, got {args.trials}")
-    if args.seed < 0:
-        raise UsageError(f"--seed: must be >= 0, got {args.seed}")
+    if not 0 <= args.seed <= MAX_SEED:
+        raise UsageError(f"--seed: must lie in 0..{MAX_SEED}, got {args.seed}")
     _check_dask_options(args)
     progress = sys.stderr.isatty()
     if args.name in ("robustness", "seeds"):
-        check_out_dir(args.out)
-        return _on_dask(args, progress)
+        # DIR locked to the end (its parts stay in it across runs); the results made aside and moved in together
+        with holding(args.out), staging(args.out) as results:
+            return _on_dask(args, progress, results)
     # made aside and moved into --out at the end: a killed run leaves the last complete one
     # a single experiment rewrites files a report of 'all' describes: that report goes with them
-    with staged(args.out, replaces=() if args.name == "all" else ("report.md", "report.json")) as work:
+    with staged(args.out, replaces=() if args.name == "all" else ("report.md", "report.json", "controls")) as work:
         if args.name == "all":
             found = run_all(work, args.trials, args.seed, progress)
         else:
@@ -83,18 +85,18 @@ def _check_dask_options(args: argparse.Namespace) -> None:
         check_scheduler(args.scheduler)
 
 
-def _on_dask(args: argparse.Namespace, progress: bool) -> int:
+def _on_dask(args: argparse.Namespace, progress: bool, results: Path) -> int:
     from engine.experiments import hidden_seeds, robustness
     from engine.sweep import SweepError
 
     try:
         if args.name == "robustness":
-            data = robustness.run(args.out, args.trials, args.seed, args.scheduler, args.workers, progress)
+            data = robustness.run(args.out, args.trials, args.seed, args.scheduler, args.workers, progress, results_to=results)
             for fid, row in data["findings"].items():
                 print(f"{fid}: {row['label']} (held in {row['one_at_a_time_held']} of {row['one_at_a_time']} one at a time, {row['hypercube_held']} of {row['hypercube']} together)")
             print(f"report: {args.out / 'robustness.md'}")
         else:
-            data = hidden_seeds.run(args.out, args.count or 20, args.trials, args.scheduler, args.workers, progress)
+            data = hidden_seeds.run(args.out, args.count or 20, args.trials, args.scheduler, args.workers, progress, results_to=results)
             for fid, row in data["findings"].items():
                 print(f"{fid}: {row['reproduced']} of {row['seeds']} seeds")
             print(f"report: {args.out / 'seeds.md'}")

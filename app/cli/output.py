@@ -97,26 +97,45 @@ def staged(out: Path, option: str = "--out", replaces: tuple[str, ...] = ()) -> 
     never a mix of two runs or half a picture; a folder this call created is removed again when
     the command fails before anything is in it. While one command writes ``out``, another is
     refused."""
+    with holding(out, option), staging(out, option, replaces) as work:
+        yield work
+
+
+@contextmanager
+def holding(out: Path, option: str = "--out") -> Iterator[Path]:
+    """``out`` made (if missing) and locked for this command from here to its end, a dead run's
+    partial folder dealt with first; a folder this call created is removed again when the command
+    fails leaving nothing in it. For commands that keep work in ``out`` across runs (a sweep's
+    parts), with ``staging`` for their final files."""
     created = not out.exists()
     check_out_dir(out, option)
     lock = _lock(out, option, created)
     try:
         _recover(out)
-        work = Path(tempfile.mkdtemp(dir=out, prefix=PARTIAL))
         try:
-            yield work
-        except BaseException as error:
-            shutil.rmtree(work, ignore_errors=True)
+            yield out
+        except BaseException:
             if created:
                 _remove_if_empty(out)
-            if isinstance(error, OSError) and error.errno in DISK_ERRORS:
-                raise UsageError(f"{option}: cannot write in {out}: {error.strerror}; its earlier results are as they were") from None
             raise
-        stale = [name for name in replaces if os.path.lexists(out / name) and not os.path.lexists(work / name)]
-        (work / STALE).write_text("".join(f"{name}\n" for name in stale))
-        _commit(work, out)
     finally:
         lock.close()  # the kernel lets go of the flock
+
+
+@contextmanager
+def staging(out: Path, option: str = "--out", replaces: tuple[str, ...] = ()) -> Iterator[Path]:
+    """The hidden folder of ``staged``, for a command ``holding`` ``out`` already."""
+    work = Path(tempfile.mkdtemp(dir=out, prefix=PARTIAL))
+    try:
+        yield work
+    except BaseException as error:
+        shutil.rmtree(work, ignore_errors=True)
+        if isinstance(error, OSError) and error.errno in DISK_ERRORS:
+            raise UsageError(f"{option}: cannot write in {out}: {error.strerror}; its earlier results are as they were") from None
+        raise
+    stale = [name for name in replaces if os.path.lexists(out / name) and not os.path.lexists(work / name)]
+    (work / STALE).write_text("".join(f"{name}\n" for name in stale))
+    _commit(work, out)
 
 
 def _lock(out: Path, option: str, created: bool):

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from app.cli.input import UsageError, check_scheduler, read_json
-from app.cli.output import check_out_dir
+from app.cli.output import holding, staging
 
 LOG_EVERY_S = 60.0  # one progress line a minute when stderr is not a terminal
 
@@ -39,25 +39,33 @@ def _sweep(args: argparse.Namespace) -> int:
             raise UsageError(f"--workers: must lie in 1..256, got {args.workers}")
     if args.scheduler is not None:
         check_scheduler(args.scheduler)
+    if args.out.exists() and not args.out.is_dir():
+        raise UsageError(f"--out: {args.out} exists and is not a folder")
     try:
         spec = parse_sweep(read_json(args.file), root=str(args.file))
-        # every value and cell built as a trial is, the directory: all before anything is written
-        prepared = prepare_sweep(
-            spec, args.out, resume=args.resume, level_resolver=level_scenario,
-            progress=sys.stderr.isatty(), log_every_s=None if sys.stderr.isatty() else LOG_EVERY_S,
-        )
-        check_out_dir(args.out)  # after the sweep is known good: a bad one leaves nothing behind
-        result = run_sweep(
-            spec,
-            args.out,
-            scheduler=args.scheduler,
-            workers=args.workers,
-            resume=args.resume,
-            progress=sys.stderr.isatty(),
-            log_every_s=None if sys.stderr.isatty() else LOG_EVERY_S,
-            level_resolver=level_scenario,
-            prepared=prepared,
-        )
+        # DIR locked from here to the end (a second command writing it is refused); a refused
+        # sweep leaves no DIR it made
+        with holding(args.out):
+            # every value and cell built as a trial is, the directory: all before anything is written
+            prepared = prepare_sweep(
+                spec, args.out, resume=args.resume, level_resolver=level_scenario,
+                progress=sys.stderr.isatty(), log_every_s=None if sys.stderr.isatty() else LOG_EVERY_S,
+            )
+            # the parts stay in DIR (a killed sweep resumes from them); the table, summaries,
+            # figures and sweep.md are made aside and moved in together
+            with staging(args.out) as results:
+                result = run_sweep(
+                    spec,
+                    args.out,
+                    scheduler=args.scheduler,
+                    workers=args.workers,
+                    resume=args.resume,
+                    progress=sys.stderr.isatty(),
+                    log_every_s=None if sys.stderr.isatty() else LOG_EVERY_S,
+                    level_resolver=level_scenario,
+                    prepared=prepared,
+                    results_to=results,
+                )
     except SweepError as error:
         raise UsageError(str(error)) from None
     print(

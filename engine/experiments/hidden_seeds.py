@@ -40,7 +40,9 @@ def run_job(job: Job) -> dict[str, Any]:
 
 
 def run(out: Path, count: int = DEFAULT_COUNT, trials: int | None = None, scheduler: str | None = None,
-        workers: int | None = None, progress: bool = False) -> dict[str, Any]:
+        workers: int | None = None, progress: bool = False, results_to: Path | None = None) -> dict[str, Any]:
+    """Run (or finish) every experiment on seeds 0..count-1 into ``out`` (its parts); write
+    seeds.json and .md into ``results_to`` (default ``out``); return the data."""
     jobs = [Job(i, seed, name, trials) for i, (seed, name) in enumerate((s, n) for s in range(count) for n in NAMES)]
     started = time.perf_counter()
     results, where = run_jobs(out / "seeds-parts", jobs, run_job, f"bindbot-seeds-{count}-{trials}",
@@ -54,8 +56,9 @@ def run(out: Path, count: int = DEFAULT_COUNT, trials: int | None = None, schedu
             row["seeds"] += 1
             row["reproduced"] += verdict == REPRODUCED
     data = {"count": count, "trials": trials, "ran_on": where, "wall_s": round(time.perf_counter() - started, 1), "findings": findings}
-    (out / "seeds.json").write_text(json.dumps(data, indent=1))
-    (out / "seeds.md").write_text(markdown(data))
+    results_to = out if results_to is None else results_to
+    (results_to / "seeds.json").write_text(json.dumps(data, indent=1))
+    (results_to / "seeds.md").write_text(markdown(data))
     return data
 
 

@@ -88,8 +88,9 @@ def run_job(job: Job) -> dict[str, Any]:
 
 
 def run(out: Path, trials: int | None = None, seed: int = 0, scheduler: str | None = None, workers: int | None = None,
-        progress: bool = False, points: int = HYPERCUBE_POINTS) -> dict[str, Any]:
-    """Run (or finish) the neighbourhood into ``out``; write robustness.json and .md; return the data."""
+        progress: bool = False, points: int = HYPERCUBE_POINTS, results_to: Path | None = None) -> dict[str, Any]:
+    """Run (or finish) the neighbourhood into ``out`` (its parts); write robustness.json and .md
+    into ``results_to`` (default ``out``); return the data."""
     variants = neighbourhood(points)
     jobs = [Job(i, v, name, trials, seed) for i, (v, name) in enumerate((v, n) for v in variants for n in EPUCK_NAMES)]
     started = time.perf_counter()
@@ -98,8 +99,9 @@ def run(out: Path, trials: int | None = None, seed: int = 0, scheduler: str | No
         scheduler=scheduler, workers=workers, progress=progress, label="robustness",
     )
     data = summarise(results, variants, trials, seed, where, time.perf_counter() - started)
-    (out / "robustness.json").write_text(json.dumps(data, indent=1))
-    (out / "robustness.md").write_text(markdown(data))
+    results_to = out if results_to is None else results_to
+    (results_to / "robustness.json").write_text(json.dumps(data, indent=1))
+    (results_to / "robustness.md").write_text(markdown(data))
     return data
 
 

@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import logging
 import math
+import socket
+import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -34,6 +36,7 @@ from engine.sweep.tasks import Task, run_task, trials_per_task
 
 CONNECT_TIMEOUT_S = 10.0
 WORKERS_TIMEOUT_S = 60.0
+STALL_S = 60.0  # no result and no worker for this long: said on stderr (and then again each time)
 
 
 @dataclass(frozen=True)
@@ -78,7 +81,7 @@ def prepare_sweep(
         bar.close()
     tasks = build_tasks(spec, scenario)
     store = SweepStore(out)
-    store.check(spec, len(tasks), resume)
+    store.check(spec, len(tasks), resume, {t.index: {(t.cell, r) for r in t.replicates} for t in tasks})
     return PreparedSweep(spec, Path(out), resume, scenario, tasks, store)
 
 
@@ -115,10 +118,14 @@ def run_sweep(
     level_resolver: LevelResolver | None = None,
     on_task_done: Callable[[int], object] | None = None,
     prepared: PreparedSweep | None = None,
+    results_to: Path | None = None,
 ) -> SweepResult:
     """Run (or finish) a sweep into ``out``; SweepError for anything the user can fix.
     ``progress``: a bar (on a terminal); ``log_every_s``: otherwise a line that often.
-    ``prepared``: ``prepare_sweep``'s result for this spec and ``out`` (not checked again)."""
+    ``prepared``: ``prepare_sweep``'s result for this spec and ``out`` (not checked again).
+    ``results_to``: where the table, the cell summaries, the figures and sweep.md are written
+    (default ``out``; the command line's hidden staging folder, moved into ``out`` whole)."""
+    results_to = Path(out) if results_to is None else results_to
     if prepared is None or prepared.spec is not spec or prepared.out != Path(out) or prepared.resume != resume:
         prepared = prepare_sweep(spec, out, resume=resume, level_resolver=level_resolver)
     # before connecting: nothing is written until a cluster answers
@@ -136,12 +143,12 @@ def run_sweep(
         if todo:
             _compute(client, spec, todo, tasks, done, store, schema, total_trials, progress, log_every_s, on_task_done)
         run_s = time.perf_counter() - began
-    table = store.assemble(schema, total_trials)
+    table = store.assemble(schema, total_trials, results_to)
     summaries = summary.cell_summaries(table, spec.parameters)
-    summary.write_csv(summaries, out / "cells.csv")
-    pictures = figures.write_figures(summaries, spec.parameters, out, scenario.label)
+    summary.write_csv(summaries, results_to / "cells.csv")
+    pictures = figures.write_figures(summaries, spec.parameters, results_to, scenario.label)
     result = SweepResult(out, total_trials, len(summaries), len(tasks), len(todo), n_workers, where, run_s, startup)
-    (out / "sweep.md").write_text(report.markdown(spec, scenario, result, summaries, pictures))
+    (results_to / "sweep.md").write_text(report.markdown(spec, scenario, result, summaries, pictures))
     return result
 
 
@@ -180,23 +187,55 @@ def dask_map(
     """Submit ``function(item)`` for every item under its key and hand each result to
     ``arrived(item, result)`` as soon as it comes, in whatever order the cluster finishes them.
     Dask reruns the tasks of a worker that dies; an exception inside a task is a SweepError
-    naming it. Unfinished futures are cancelled on the way out."""
-    from distributed import as_completed
+    naming it, and a scheduler gone is a SweepError saying so. With no result and no worker for
+    STALL_S, a line on stderr says the run is waiting. Unfinished futures are cancelled on the
+    way out."""
+    from distributed import CancelledError, wait
 
     futures = [client.submit(function, item, key=key) for item, key in zip(items, keys)]
     by_key = {f.key: item for f, item in zip(futures, items)}
+    pending = set(futures)
     try:
-        for future in as_completed(futures):
-            item = by_key[future.key]
-            try:
-                result = future.result()
-            except Exception as error:  # a bug in a task, not a lost worker (Dask reruns those)
-                raise SweepError(f"{describe(item)} failed: {type(error).__name__}: {error}") from error
-            arrived(item, result)
-            future.release()
+        while pending:
+            finished = wait(pending, timeout=STALL_S, return_when="FIRST_COMPLETED").done
+            if not finished:
+                _say_if_stalled(client, len(pending), len(futures))
+                continue
+            for future in finished:
+                pending.discard(future)
+                item = by_key[future.key]
+                try:
+                    result = future.result()
+                except CancelledError as error:  # cancelled under us: the scheduler is gone
+                    raise SweepError(
+                        f"the Dask scheduler went away before {describe(item)} was done ({_one_line(error)}); "
+                        f"{len(futures) - len(pending) - 1} of {len(futures)} are on disk: the same command again "
+                        "finishes the rest (a sweep's with --resume)"
+                    ) from None
+                except Exception as error:  # a bug in a task, not a lost worker (Dask reruns those)
+                    raise SweepError(f"{describe(item)} failed: {type(error).__name__}: {error}") from error
+                arrived(item, result)
+                future.release()
     finally:
         for future in futures:
             future.cancel()
+
+
+def _say_if_stalled(client, pending: int, total: int) -> None:
+    try:
+        workers = len(client.scheduler_info()["workers"])
+    except Exception:  # noqa: BLE001 (the scheduler itself not answering is said the same way)
+        workers = 0
+    if workers == 0:
+        print(
+            f"bindbot: no Dask worker for {STALL_S:.0f} s; {pending} of {total} tasks wait (start a worker, "
+            "or stop with Ctrl-C: what finished is kept)",
+            file=sys.stderr, flush=True,
+        )
+
+
+def _one_line(error: BaseException) -> str:
+    return " ".join(str(error).split())[:200] or type(error).__name__
 
 
 def warm_up() -> None:
@@ -209,6 +248,8 @@ def cluster(scheduler: str | None, workers: int | None) -> Iterator[tuple[object
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
+        _probe(scheduler)
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)  # its lost-connection tracebacks: ours is one line
         try:
             client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
         except (OSError, TimeoutError, ValueError) as error:
@@ -232,7 +273,8 @@ def cluster(scheduler: str | None, workers: int | None) -> Iterator[tuple[object
         processes=True,
         protocol="tcp",
         host="127.0.0.1",  # loopback only
-        dashboard_address=None,
+        dashboard_address=":0",  # any free port (None means Dask's 8787), on loopback as the host is
+        scheduler_kwargs={"dashboard": False},  # and no dashboard at all
         silence_logs=logging.CRITICAL,  # a closing cluster's heartbeat complaints are not the user's business
     )
     try:
@@ -243,6 +285,23 @@ def cluster(scheduler: str | None, workers: int | None) -> Iterator[tuple[object
             client.close()
     finally:
         cluster.close()
+
+
+def _probe(address: str) -> None:
+    """A tcp:// scheduler speaks first (Dask's handshake): one that accepts and says nothing in
+    CONNECT_TIMEOUT_S is not one (Dask's own connect would wait on it for ever)."""
+    if not address.startswith("tcp://"):
+        return
+    host, _, port = address[len("tcp://") :].rstrip("/").rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=CONNECT_TIMEOUT_S) as probe:
+            probe.settimeout(CONNECT_TIMEOUT_S)
+            if not probe.recv(1):
+                raise SweepError(f"--scheduler {address}: no Dask scheduler answers there (it closed the connection at once)")
+    except TimeoutError:
+        raise SweepError(f"--scheduler {address}: no Dask scheduler answers there (it said nothing in {CONNECT_TIMEOUT_S:g} s)") from None
+    except (OSError, ValueError) as error:
+        raise SweepError(f"--scheduler {address}: no Dask scheduler answers there ({type(error).__name__}: {error})") from None
 
 
 def trials_per_second(result: SweepResult, trials_run: int | None = None) -> float:

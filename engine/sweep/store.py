@@ -10,7 +10,8 @@ died after finishing it) writes the same rows under the same name: no duplicates
 
 What ``--resume`` finds is checked before anything runs, each problem one line naming the file:
 a sweep.json that is not a sweep's record, a file in parts/ that is not a part this sweep writes
-(task-NNNNNN.parquet, NNNNNN one of its tasks), a part that cannot be read as this sweep's rows.
+(task-NNNNNN.parquet, NNNNNN one of its tasks), a part that cannot be read as this sweep's rows,
+a part whose rows are not its task's (a copy under another task's name).
 """
 
 from __future__ import annotations
@@ -55,9 +56,10 @@ class SweepStore:
         self.out = Path(out)
         self.parts = self.out / PARTS
 
-    def check(self, spec: SweepSpec, tasks: int, resume: bool) -> None:
+    def check(self, spec: SweepSpec, tasks: int, resume: bool, expected: dict[int, set[tuple[int, int]]] | None = None) -> None:
         """Whether ``open`` would succeed, writing nothing: an empty (or new) directory for a new
-        sweep, this very sweep for ``resume``; SweepError otherwise."""
+        sweep, this very sweep for ``resume``; SweepError otherwise. ``expected``: each task's
+        (cell, replicate) pairs, which its part must hold."""
         record = self.out / SPEC_FILE
         if record.exists():
             try:
@@ -70,10 +72,10 @@ class SweepStore:
                 raise SweepError(f"--out {self.out}: already holds a sweep; add --resume to finish it, or choose another directory")
             if held.get("digest") != spec.digest() or held.get("tasks") != tasks:
                 raise SweepError(f"--resume: {self.out} holds a different sweep (its {SPEC_FILE} does not match this file)")
-            self._check_parts(table_schema(spec.parameters), tasks)
+            self._check_parts(table_schema(spec.parameters), tasks, expected)
         elif resume:
             raise SweepError(f"--resume: {self.out} holds no sweep to resume")
-        elif self.out.exists() and any(self.out.iterdir()):
+        elif self.out.exists() and any(not p.name.startswith(".bindbot-") for p in self.out.iterdir()):  # a lock is not a file of its
             raise SweepError(f"--out {self.out}: not empty and holds no sweep")
 
     def open(self, spec: SweepSpec, tasks: int, resume: bool, *, checked: bool = False) -> None:
@@ -105,9 +107,9 @@ class SweepStore:
             found[int(name.group(1))] = path
         return found
 
-    def _check_parts(self, schema: pa.Schema, tasks: int) -> None:
+    def _check_parts(self, schema: pa.Schema, tasks: int, expected: dict[int, set[tuple[int, int]]] | None = None) -> None:
         """Every part is one of the sweep's tasks and readable as its rows (a damaged one would
-        fail only at the end, after the rest had run)."""
+        fail only at the end, after the rest had run), and holds its own task's rows."""
         for index, path in self._part_files().items():
             if index >= tasks:
                 raise SweepError(f"--resume: {path}: the sweep has {tasks} tasks, no task {index}; move it away to resume")
@@ -117,6 +119,11 @@ class SweepStore:
                 raise SweepError(f"--resume: {path}: not a readable part ({_one_line(error)}); delete it to run its task again") from None
             if not held.remove_metadata().equals(schema):
                 raise SweepError(f"--resume: {path}: its columns are not this sweep's; delete it to run its task again")
+            if expected is not None:
+                rows = pq.read_table(path, columns=["cell", "replicate"])
+                found = set(zip(rows.column("cell").to_pylist(), rows.column("replicate").to_pylist()))
+                if found != expected[index] or rows.num_rows != len(expected[index]):
+                    raise SweepError(f"--resume: {path}: its rows are not task {index}'s (another task's part under its name?); delete it to run its task again")
 
     def done(self) -> set[int]:
         """The indices of the tasks whose rows are on disk."""
@@ -131,9 +138,9 @@ class SweepStore:
             os.fsync(written.fileno())
         os.replace(temporary, path)
 
-    def assemble(self, schema: pa.Schema, expected_rows: int) -> pa.Table:
-        """Every part into trials.parquet, sorted by (cell, replicate); SweepError if a row is
-        missing or duplicated."""
+    def assemble(self, schema: pa.Schema, expected_rows: int, to: Path | None = None) -> pa.Table:
+        """Every part into trials.parquet in ``to`` (default the sweep's folder), sorted by
+        (cell, replicate); SweepError if a row is missing or duplicated."""
         files = sorted(self._part_files().values())
         table = pa.concat_tables([_read_part(f, schema) for f in files]) if files else schema.empty_table()
         table = table.sort_by([("cell", "ascending"), ("replicate", "ascending")])
@@ -142,7 +149,7 @@ class SweepStore:
             raise SweepError(
                 f"{self.out}: {table.num_rows} rows for {len(keys)} trials, expected {expected_rows} (a part is missing or duplicated)"
             )
-        pq.write_table(table, self.out / TABLE)
+        pq.write_table(table, (self.out if to is None else to) / TABLE)
         return table
 
 

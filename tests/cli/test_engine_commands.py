@@ -222,3 +222,25 @@ def test_a_refused_command_leaves_no_folder_behind(tmp_path):
         result = bindbot(*args, "--out", str(tmp_path / "out"))
         assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, (args, result.stderr)
         assert not (tmp_path / "out").exists(), args
+
+
+def test_seeds_rerun_with_other_trials_does_not_reuse_the_earlier_parts(tmp_path):
+    """A rerun into the same folder took every part of an earlier run with another --trials as
+    its own (1.2 s, and the earlier run's findings under "default trials")."""
+    out = tmp_path / "seeds"
+    first = bindbot("experiment", "seeds", "--count", "1", "--trials", "2", "--workers", "1", "--out", str(out))
+    assert first.returncode == 0, first.stderr
+    parts = sorted((out / "seeds-parts").glob("job-*.json"))
+    made = {p.name: p.stat().st_mtime_ns for p in parts}
+    second = bindbot("experiment", "seeds", "--count", "1", "--trials", "3", "--workers", "1", "--out", str(out))
+    assert second.returncode == 0, second.stderr
+    assert "held the parts of another run (bindbot-seeds-1-2" in second.stderr
+    assert all(p.stat().st_mtime_ns != made[p.name] for p in (out / "seeds-parts").glob("job-*.json"))  # each made again
+    assert json.loads((out / "seeds.json").read_text())["trials"] == 3
+    again = bindbot("experiment", "seeds", "--count", "1", "--trials", "3", "--workers", "1", "--out", str(out))
+    assert again.returncode == 0 and "another run" not in again.stderr  # its own parts: taken
+
+
+def test_experiment_seed_has_the_range_run_and_sweep_have(tmp_path):
+    result = bindbot("experiment", "response-time", "--seed", str(2**32), "--out", str(tmp_path / "out"))
+    assert result.returncode == 2 and "--seed: must lie in 0..4294967295" in result.stderr and not (tmp_path / "out").exists()

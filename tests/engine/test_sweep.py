@@ -363,10 +363,16 @@ def _parts_a_symlink_loop(out: Path) -> Path:
     return out / "parts"
 
 
+def _copied_part(out: Path) -> Path:
+    (out / "parts" / "task-000001.parquet").write_bytes((out / "parts" / "task-000000.parquet").read_bytes())
+    return out / "parts" / "task-000001.parquet"
+
+
 @pytest.mark.parametrize(
     "damage, said",
     [
         (_garbage_part, "not a readable part"),
+        (_copied_part, "its rows are not task 1's"),
         (_odd_name, "not a part of a sweep (task-NNNNNN.parquet)"),
         (_no_such_task, "the sweep has 8 tasks, no task 99"),
         (_other_columns, "its columns are not this sweep's"),
@@ -390,7 +396,8 @@ def test_resume_over_a_damaged_directory_says_which_file_in_one_line(finished, t
     assert result.returncode == 2 and len(lines) == 1, result.stderr
     assert lines[0].startswith("bindbot: error: ") and str(damaged) in lines[0] and said in lines[0], lines
     assert "Traceback" not in result.stderr
-    assert sorted((p.relative_to(out), p.lstat().st_mtime_ns) for p in out.rglob("*")) == before
+    # the one thing a refused command leaves is DIR's lock file (the flock a second command is refused by)
+    assert sorted((p.relative_to(out), p.lstat().st_mtime_ns) for p in out.rglob("*") if p.name != ".bindbot-lock") == before
 
 
 def test_resume_with_its_parts_deleted_runs_every_task_again(finished, tmp_path):
@@ -426,3 +433,74 @@ def test_the_pre_run_check_of_every_cell_shows_its_progress(tmp_path, capsys):
     check_values(spec, prepared.scenario.config, prepared.scenario.scene, Count())
     assert Count.updates == len(spec.cells()) > 1
     assert f"checking cells: {len(spec.cells())}/{len(spec.cells())} cells" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------- review r6_research
+def test_a_scheduler_that_accepts_and_never_speaks_is_one_line_and_leaves_no_folder(tmp_path):
+    """A TCP listener that accepts and says nothing hung the sweep for ever (Dask's connect
+    waits on its handshake); a refused sweep also left an empty DIR behind."""
+    import socket
+    import threading
+
+    listener = socket.socket()
+    listener.bind(("127.0.0.1", 0))
+    listener.listen(8)
+    held = []
+    threading.Thread(target=lambda: held.extend(listener.accept() for _ in range(4)), daemon=True).start()
+    sweep_file = tmp_path / "small.json"
+    sweep_file.write_text(json.dumps(SMALL))
+    out = tmp_path / "never"
+    result = bindbot("sweep", str(sweep_file), "--out", str(out), "--scheduler", f"tcp://127.0.0.1:{listener.getsockname()[1]}")
+    listener.close()
+    assert result.returncode == 2 and "no Dask scheduler answers there (it said nothing in 10 s)" in result.stderr, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and not out.exists()
+
+
+def test_sweep_out_a_file_is_one_line(tmp_path):
+    (tmp_path / "afile").write_text("keep")
+    sweep_file = tmp_path / "small.json"
+    sweep_file.write_text(json.dumps(SMALL))
+    result = bindbot("sweep", str(sweep_file), "--out", str(tmp_path / "afile"))
+    assert result.returncode == 2 and result.stderr.strip() == f"bindbot: error: --out: {tmp_path / 'afile'} exists and is not a folder"
+    assert (tmp_path / "afile").read_text() == "keep"
+
+
+def test_a_second_command_writing_a_sweeps_folder_is_refused(finished, tmp_path):
+    """Two --resume at once both ran and wrote the same files: the folder is locked as the
+    other commands' are."""
+    import fcntl
+    import shutil
+
+    sweep_file, original = finished
+    out = tmp_path / "sweep"
+    shutil.copytree(original, out)
+    with open(out / ".bindbot-lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as a running sweep holds it
+        result = bindbot("sweep", str(sweep_file), "--out", str(out), "--resume", "--workers", "1")
+    assert result.returncode == 2 and "another bindbot command is writing" in result.stderr, result.stderr
+
+
+def test_a_sweep_killed_while_its_results_are_made_leaves_none_of_them(finished, tmp_path, monkeypatch):
+    """The table, cells.csv, the figures and sweep.md appear together: a kill while the figures
+    were drawn left the table and cells.csv without sweep.md (and rewrote the table in place)."""
+    import shutil
+
+    from app.cli.main import main
+    from engine.sweep import figures
+
+    sweep_file, original = finished
+    out = tmp_path / "sweep"
+    shutil.copytree(original, out)
+    for made in ("trials.parquet", "cells.csv", "sweep.md", *[p.name for p in out.glob("*.png")]):
+        (out / made).unlink()
+
+    def killed(*_args, **_kwargs):
+        raise KeyboardInterrupt  # as a Ctrl-C there
+
+    monkeypatch.setattr(figures, "write_figures", killed)
+    assert main(["sweep", str(sweep_file), "--out", str(out), "--resume", "--workers", "1"]) == 130  # "interrupted"
+    assert not any((out / name).exists() for name in ("trials.parquet", "cells.csv", "sweep.md"))
+    assert not list(out.glob(".bindbot-partial-*")) and (out / "parts").is_dir()
+    monkeypatch.undo()
+    result = bindbot("sweep", str(sweep_file), "--out", str(out), "--resume", "--workers", "1")
+    assert result.returncode == 0 and all((out / name).exists() for name in ("trials.parquet", "cells.csv", "sweep.md"))
