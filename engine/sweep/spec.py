@@ -62,9 +62,14 @@ class _Strict(BaseModel):
 Finite = Annotated[float, Field(strict=True, allow_inf_nan=False)]  # a number: not "0.1", not true
 
 
+def number_in(low: float, high: float) -> Any:
+    """A strict number (as the grid's values) in ``low..high``: true ran as 1 and "5" as 5."""
+    return Annotated[float, Field(strict=True, allow_inf_nan=False, ge=low, le=high)]
+
+
 class ExperimentScenario(_Strict):
     experiment: Literal["obstacle", "validation"]
-    target_deg: Annotated[float, Field(ge=0.0, le=180.0)] | None = None
+    target_deg: number_in(0.0, 180.0) | None = None
 
     @model_validator(mode="after")
     def _target_for_validation_only(self) -> ExperimentScenario:
@@ -138,7 +143,7 @@ class SweepSpec(_Strict):
     seeds: Annotated[int, Field(ge=1, le=10_000, strict=True)]
     seed: Annotated[int, Field(ge=0, le=2**32 - 1, strict=True)] = 0
     # the same range as the grid's duration_s (one declaration)
-    duration_s: Annotated[float, Field(ge=DECLARED["duration_s"].low, le=DECLARED["duration_s"].high)] | None = None
+    duration_s: number_in(DECLARED["duration_s"].low, DECLARED["duration_s"].high) | None = None
     trials_per_task: Annotated[int, Field(ge=1, le=10_000, strict=True)] | None = None
 
     @field_validator("scenario", mode="before")

@@ -240,6 +240,12 @@ def test_a_sweep_refuses_to_overwrite_or_resume_the_wrong_one(tmp_path):
         ({**SMALL, "scenario": {"scene": {"target": [0.6, 0.6], "obstacles": [[1, 1, 0.1, 0.1], [0.3, 0.3, 0, 0.1]]}}}, ".scenario.scene.obstacles[1]: width and height"),
         ({**SMALL, "scenario": {"scene": {"start": [0, 0, 0]}}}, ".scenario.scene.target: is required"),
         ({**SMALL, "seeds": 0}, ".seeds: must be 1 or more"),
+        # numbers only, as the grid's values (review r6 #10): true ran 1 s trials, "5" 5 s ones,
+        # and a target at true was "1 degrees"
+        ({**SMALL, "duration_s": True}, ".duration_s: must be a number (got True)"),
+        ({**SMALL, "duration_s": "5"}, ".duration_s: must be a number (got '5')"),
+        ({**SMALL, "scenario": {"experiment": "validation", "target_deg": True}}, ".scenario.target_deg: must be a number (got True)"),
+        ({**SMALL, "scenario": {"experiment": "validation", "target_deg": "165"}}, ".scenario.target_deg: must be a number (got '165')"),
         ({**SMALL, "surprise": 1}, ".surprise: is not a known field"),
         ([1, 2], ": must be a JSON object"),
     ],
