@@ -33,11 +33,61 @@ def read_text(path: Path, option: str | None = None) -> str:
         raise UsageError(f"{name}: {where} ({error.strerror or error})") from None
 
 
+class _DuplicateKey(ValueError):
+    def __init__(self, key: str) -> None:
+        super().__init__(key)
+        self.key = key
+        self.at: int | None = None  # where its object begins (its "{"), once found
+
+
+def _unique_keys(pairs: list[tuple[str, object]]) -> dict[str, object]:
+    """An object's members, refusing a key given twice (json keeps the last, without a word)."""
+    members: dict[str, object] = {}
+    for key, value in pairs:
+        if key in members:
+            raise _DuplicateKey(key)
+        members[key] = value
+    return members
+
+
+def _duplicate_key_at(text: str) -> int | None:
+    """Where the object holding a duplicated key begins: the text parsed again by the pure
+    Python scanner, whose objects are parsed by a function this can wrap (only on that error)."""
+    import json.decoder
+    import json.scanner
+
+    def parse_object(s_and_end, *rest):
+        try:
+            return json.decoder.JSONObject(s_and_end, *rest)
+        except _DuplicateKey as error:
+            if error.at is None:  # the innermost object's, not its parents'
+                error.at = s_and_end[1] - 1
+            raise
+
+    decoder = json.JSONDecoder(object_pairs_hook=_unique_keys)
+    decoder.parse_object = parse_object
+    decoder.scan_once = json.scanner.py_make_scanner(decoder)
+    try:
+        decoder.decode(text)
+    except _DuplicateKey as error:
+        return error.at
+    except (ValueError, RecursionError):
+        pass
+    return None
+
+
 def read_json(path: Path) -> object:
-    """Load a JSON file, turning every failure into a one-line UsageError."""
+    """Load a JSON file, turning every failure into a one-line UsageError; a key given twice in
+    an object is one (json would keep the last)."""
     text = read_text(path)
     try:
-        return json.loads(text)
+        return json.loads(text, object_pairs_hook=_unique_keys)
+    except _DuplicateKey as error:
+        key = json.dumps(error.key, ensure_ascii=False)
+        key = key if len(key) <= 60 else key[:56] + '..."'
+        at = _duplicate_key_at(text)
+        where = "" if at is None else f" in the object at line {text.count(chr(10), 0, at) + 1} column {at - text.rfind(chr(10), 0, at)}"
+        raise UsageError(f"{path}: the key {key} is given twice{where}") from None
     except json.JSONDecodeError as error:
         raise UsageError(f"{path}: not valid JSON ({error.msg} at line {error.lineno} column {error.colno})") from None
     except RecursionError:

@@ -17,7 +17,8 @@ many seeds per cell.
   range (a list's every value, a range's ``from`` and ``to``), ``check_values`` by building the
   trial the run builds (engine/sweep/tasks.py ``start_trial``) for each value and, with more than
   one parameter, for each cell (a combination can be refused where each value is not: ``dt`` and
-  ``field.tau_s``).
+  ``field.tau_s``). Each value once: a list's value given twice, or a range whose steps give
+  the same value twice, is refused.
 * ``seeds``: trials per cell; ``seed``: the base seed every trial's seed derives from.
 * optional: ``duration_s`` (each trial's time limit; the scenario's own otherwise),
   ``trials_per_task`` (how many of a cell's trials one Dask task runs).
@@ -230,6 +231,7 @@ def parse_sweep(data: Any, root: str = "sweep") -> SweepSpec:
         raise SweepError(describe_errors([_without_scenario_tag(e) for e in error.errors(include_url=False)], root)) from None
     spec._source = root
     _check_declared(spec)
+    _check_distinct(spec)
     return spec
 
 
@@ -248,6 +250,21 @@ def _check_declared(spec: SweepSpec) -> None:
         else:
             for i, value in enumerate(grid_values):
                 _check_value(param, value, spec.at(f"grid.{name}[{i}]"))
+
+
+def _check_distinct(spec: SweepSpec) -> None:
+    """Each of a parameter's values once: a value given twice made two cells of the same
+    parameters (two rows of cells.csv, duplicates in the figures). A range whose steps round to
+    the same value (from 0.5 to 0.5) is refused too."""
+    for name, grid_values in spec.grid.items():
+        first: dict[float, int] = {}
+        for i, value in enumerate(values(grid_values)):
+            if value in first:
+                if isinstance(grid_values, ValueRange):
+                    r = grid_values
+                    raise SweepError(f"{spec.at(f'grid.{name}')}: from {r.start:g} to {r.to:g} in {r.steps} steps gives {value:g} more than once; each value is one cell")
+                raise SweepError(f"{spec.at(f'grid.{name}[{i}]')}: {value:g} is given twice (also at [{first[value]}]); each value is one cell")
+            first[value] = i
 
 
 def _check_value(param: Param, value: float, where: str) -> None:

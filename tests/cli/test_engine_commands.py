@@ -96,7 +96,9 @@ def test_bad_spec_in_a_list_names_its_index(tmp_path):
     assert result.returncode != 0 and "spec[1].h" in result.stderr
 
 
-@pytest.mark.parametrize("content, named", [("{not json", "not valid JSON"), (None, "cannot read"), ("[]", "empty"), ("7", "spec")])
+@pytest.mark.parametrize("content, named", [("{not json", "not valid JSON"), (None, "cannot read"), ("[]", "empty"), ("7", "spec"),
+                                            # a key given twice kept the last one, without a word (review r6 #11)
+                                            ('{"size": 100,\n "size": 50}', 'spec.json: the key "size" is given twice in the object at line 1 column 1')])
 def test_unreadable_spec_file(tmp_path, content, named):
     path = tmp_path / "spec.json"
     if content is not None:

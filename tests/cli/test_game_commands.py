@@ -176,6 +176,8 @@ MALFORMED = [
     (SCRIPT, ["--compare", "typical", "BAD_PROFILE"], "profile.proprio_delay_s: must lie in 0..3 s (got -1)"),
     (SCRIPT, ["--pace", "0"], "--pace: must be > 0"),
     (SCRIPT, ["--child", "no spaces please"], "--child.code"),
+    # a key given twice kept the last one, without a word (review r6 #11)
+    ('{"level": "reach-the-star",\n "seed": 1, "seed": 2}', [], 'script.json: the key "seed" is given twice in the object at line 1 column 1'),
 ]
 
 
