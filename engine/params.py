@@ -78,6 +78,11 @@ WINDOW = Param(
     doc="integration window: the period at which the field's percept is read out into a motor decision",
 )
 
+# The robot's heading at the start of a run (degrees, anticlockwise from +x): one range for
+# ``bindbot run --start``, a sweep's ``scene.start`` and a game level's ``start.heading_deg``.
+# A turn or two either way, as a person writes one; 1e308 was taken.
+START_HEADING = Param("heading_deg", 0.0, -360.0, 360.0, "deg", doc="the robot's heading at the start")
+
 # The timing of integration: what the product is about. Every front end takes these ranges.
 TIMING: dict[str, Param] = {p.name: p for p in (VISUAL_DELAY, PROPRIO_DELAY, WINDOW)}
 

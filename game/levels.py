@@ -30,10 +30,11 @@ from engine.arm.geometry import ArmGeometry, arm_gaps
 from engine.arm.reach_field import ReachSpace
 from engine.arm.table import MIN_CLEARANCE_M as GRASP_CLEARANCE_M
 from engine.arm.table import TABLE_X, TABLE_Y
+from engine.params import START_HEADING
 from engine.robot import EPuckParams
 from engine.scene import Box, Circle, Scene, Start, Target
 from game.profiles import Name
-from game.validation import GameError, Strict, bounded, text, validate
+from game.validation import GameError, Strict, bounded, declared, text, validate
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 LEVELS_DIR = DATA_DIR / "levels"
@@ -106,7 +107,7 @@ class Arena(Strict):
 class StartPose(Strict):
     x: Coordinate = 0.0
     y: Coordinate = 0.0
-    heading_deg: bounded(-360.0, 360.0, "deg") = 0.0
+    heading_deg: declared(START_HEADING) = 0.0  # bindbot run's and a sweep's range too
 
 
 class Level(Strict):

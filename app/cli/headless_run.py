@@ -12,7 +12,7 @@ from typing import Any
 from engine.figures import run_figure
 from engine.measures import path_length
 from engine.progress import progress_bar
-from engine.params import PROPRIO_DELAY, VISUAL_DELAY, WINDOW
+from engine.params import PROPRIO_DELAY, START_HEADING, VISUAL_DELAY, WINDOW
 from engine.scene import Box, Scene, Start, Target, scene_around
 from engine.simulation import SensorNoise, SimConfig, Simulation
 
@@ -42,6 +42,10 @@ class RunRequest:
         numbers = [*args.target, *args.start, *(v for box in args.obstacle for v in box)]
         if not all(math.isfinite(v) for v in numbers):
             raise ValueError("--target/--start/--obstacle: numbers must be finite")
+        try:
+            START_HEADING.check(args.start[2])
+        except ValueError as error:
+            raise ValueError(f"--start: HEADING_DEG {str(error).split(': ', 1)[1]}") from None
         for i, (_, _, width, height) in enumerate(args.obstacle):
             if not (0.0 < width <= 2.0 and 0.0 < height <= 2.0):
                 raise ValueError(f"--obstacle #{i + 1}: width and height must lie in (0, 2] m, got {width} x {height}")

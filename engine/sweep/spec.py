@@ -8,7 +8,7 @@ many seeds per cell.
 * ``scenario``: ``{"experiment": "obstacle"}`` or ``{"experiment": "validation", "target_deg": D}``
   (a closed-loop paper layout), ``{"level": NAME}`` (a built-in game level, the robot sent off at
   once), or ``{"scene": {"start": [x, y, heading_deg], "target": [x, y], "obstacles": [[x, y, w, h], ...]}}``
-  (as ``bindbot run`` takes them).
+  (as ``bindbot run`` takes them; the heading within engine/params.py's ``START_HEADING``).
 * ``grid``: parameter name -> a list of values or ``{"from", "to", "steps"}``. A name is any
   numeric parameter of the model by its dotted name (``visual_delay_s``, ``cues.visual.amplitude``,
   ``field.tau_s``; engine/config_paths.py), each declared with its range in engine/params.py
@@ -41,7 +41,7 @@ import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, PrivateAttr, Tag, ValidationError, field_validator, model_validator
 
 from engine.input_errors import describe_errors, shown
-from engine.params import TIMING, Param, declared
+from engine.params import START_HEADING, TIMING, Param, declared
 from engine.simulation import SimConfig
 
 # what a grid may name: every numeric parameter, its range declared in engine/params.py and its
@@ -232,6 +232,7 @@ def parse_sweep(data: Any, root: str = "sweep") -> SweepSpec:
     spec._source = root
     _check_declared(spec)
     _check_distinct(spec)
+    _check_start(spec)
     return spec
 
 
@@ -250,6 +251,16 @@ def _check_declared(spec: SweepSpec) -> None:
         else:
             for i, value in enumerate(grid_values):
                 _check_value(param, value, spec.at(f"grid.{name}[{i}]"))
+
+
+def _check_start(spec: SweepSpec) -> None:
+    """A scene's start heading within its declared range (engine/params.py, as ``bindbot run``'s)."""
+    if isinstance(spec.scenario, SceneScenario):
+        heading = spec.scenario.scene.start[2]
+        try:
+            START_HEADING.check(heading)
+        except ValueError as error:
+            raise SweepError(f"{spec.at('scenario.scene.start[2]')}: the heading {str(error).split(': ', 1)[1]}") from None
 
 
 def _check_distinct(spec: SweepSpec) -> None:

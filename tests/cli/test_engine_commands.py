@@ -148,6 +148,9 @@ def test_run_avoids_obstacle_without_delay_and_bumps_with_proprio_delay(tmp_path
         (["--target", "1e300", "0"], "--target: (1e+300, 0) is more than 5 m from the origin"),
         (["--target", "4", "4"], "--target: (4, 4) is more than 5 m from the origin"),  # 5.66 m: a distance, not a square
         (["--target", "0.5", "0", "--start", "7", "0", "0"], "--start: (7, 0) is more than 5 m"),
+        # the heading has a range, as a level's start (review r6 #20): 1e308 was taken
+        (["--target", "0.5", "0", "--start", "0", "0", "1e308"], "--start: HEADING_DEG must lie in -360..360 deg, got 1e+308"),
+        (["--target", "0.5", "0", "--start", "0", "0", "-360.5"], "--start: HEADING_DEG must lie in -360..360 deg, got -360.5"),
         (["--target", "0.5", "0", *["--obstacle", "0.3", "0.3", "0.05", "0.05"] * 31], "--obstacle: at most 30, got 31"),
     ],
 )

@@ -255,6 +255,11 @@ def test_a_sweep_refuses_to_overwrite_or_resume_the_wrong_one(tmp_path):
          ': the key "seeds" is given twice in the object at line 1 column 1'),
         ('{"scenario": {"experiment": "obstacle"},\n "grid": {"visual_delay_s": [0.0], "visual_delay_s": [1.0]}, "seeds": 2}',
          ': the key "visual_delay_s" is given twice in the object at line 2 column 10'),
+        # the start heading has a range, as a level's (review r6 #20): 1e308 was taken
+        ({**SMALL, "scenario": {"scene": {"start": [0, 0, 1e308], "target": [0.5, 0.5]}}},
+         ".scenario.scene.start[2]: the heading must lie in -360..360 deg, got 1e+308"),
+        ({**SMALL, "scenario": {"scene": {"start": [0, 0, -361], "target": [0.5, 0.5]}}},
+         ".scenario.scene.start[2]: the heading must lie in -360..360 deg, got -361.0"),
         ({**SMALL, "surprise": 1}, ".surprise: is not a known field"),
         ([1, 2], ": must be a JSON object"),
     ],
