@@ -12,14 +12,18 @@ Z95 = 1.959963984540054  # the standard normal's 97.5 % quantile
 
 
 def wilson(successes: int, trials: int, z: float = Z95) -> tuple[float, float]:
-    """Wilson's score interval for a rate (Wilson 1927): well behaved at 0 and 1 and for few trials."""
+    """Wilson's score interval for a rate (Wilson 1927): well behaved at 0 and 1 and for few trials.
+    Within [0, 1], and exactly 0 below no successes and 1 above all (the formula's floating error
+    gave 5.55e-17 for 0 of 3, printed as such in report.md)."""
     if trials <= 0:
         return (math.nan, math.nan)
     p = successes / trials
     denominator = 1.0 + z * z / trials
     center = (p + z * z / (2 * trials)) / denominator
     half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denominator
-    return (max(0.0, center - half), min(1.0, center + half))
+    low = 0.0 if successes <= 0 else min(p, max(0.0, center - half))
+    high = 1.0 if successes >= trials else max(p, min(1.0, center + half))
+    return (low, high)
 
 
 def bootstrap_mean(values: Sequence[float], resamples: int = 2000, seed: int = 0, level: float = 0.95) -> tuple[float, float, float]:

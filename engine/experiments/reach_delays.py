@@ -81,7 +81,9 @@ def findings(data: dict) -> list[Finding]:
     grasps = {c: sum(distal[c]["per_trial"]["grasped"]) for c in CONDITIONS}
     lows = {c: wilson(grasps[c], n)[0] for c in CONDITIONS}
     worst = min(CONDITIONS, key=lambda c: lows[c])
-    stat = Statistic(f"lowest Wilson 95 % lower bound of the grasp rate (condition {worst})", grasps[worst] / n, lows[worst], wilson(grasps[worst], n)[1], n=n)
+    # the condition with the lowest lower bound (the same n in each: the lowest rate), its rate and
+    # Wilson interval: the check is on the interval's low end, as for every "interval above" test
+    stat = Statistic(f"lowest grasp rate of the conditions ({worst}; Wilson)", grasps[worst] / n, lows[worst], wilson(grasps[worst], n)[1], n=n)
     out.append(
         Finding(f"{NAME}.distal-grasped", NAME, "with no obstacle the distal cup is grasped under every condition", Q_PREDICTION,
                 "in every condition the Wilson 95 % lower bound of the grasp rate above 0.5",

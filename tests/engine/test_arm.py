@@ -262,3 +262,24 @@ def test_a_reach_is_the_same_for_the_same_seed():
 
 def test_polar_is_the_fields_frame():
     assert polar(0.0, 0.5) == pytest.approx((90.0, 0.5))
+
+
+def test_reach_delays_distal_grasped_shows_what_its_label_says():
+    """Review r6 #15: the statistic was labelled "lowest Wilson 95 % lower bound of the grasp
+    rate" and showed the rate (1, with the bound 0.439 as the interval's low end). It is the
+    worst condition's grasp rate, with its Wilson interval; the verdict is on the lower bounds."""
+    from engine.experiments.trials import CONDITIONS
+    from engine.stats import wilson
+
+    n = 5
+    grasped = {"none": [True] * 5, "visual": [True, True, True, True, False], "proprio": [True] * 5}
+    trial = lambda condition: {"per_trial": {"grasped": grasped[condition], "collided": [False] * n, "time_s": [4.0] * n}, "mean_time_s": 4.0}
+    data = {"trials": n, "duration_s": 20.0,
+            "layouts": {layout: {"conditions": {c: trial(c) for c in CONDITIONS}} for layout in ("distal", "distal_past_proximal_obstacle")}}
+    finding = {f.id: f for f in reach_delays.findings(data)}["reach-delays.distal-grasped"]
+    stat = finding.statistic
+    low, high = wilson(4, 5)
+    assert (stat.value, stat.low, stat.high, stat.n) == (0.8, low, high, 5)
+    assert stat.name == "lowest grasp rate of the conditions (visual; Wilson)", stat.name
+    assert stat.text().startswith(f"lowest grasp rate of the conditions (visual; Wilson) = 0.8, 95 % CI [{low:.3g}, ")
+    assert finding.verdict == "reproduced" if low > 0.5 else finding.verdict == "not reproduced"

@@ -266,3 +266,22 @@ def test_ablations_break_what_they_remove():
     data = ablation.run(trials=10, seed=11)
     failed = [f"{f.claim}: {f.measured}" for f in ablation.findings(data) if not f.reproduced]
     assert not failed, failed
+
+
+def test_wilson_bounds_lie_in_0_1_exactly_at_the_ends():
+    """Review r6 #15: 0 of 3 gave a lower bound of 5.55e-17 (printed as such in report.md), n of
+    n an upper bound of 0.9999999999999999: floating error, the exact bounds are 0 and 1."""
+    from engine.experiments.findings import Statistic
+    from engine.stats import rate_difference, wilson
+
+    for n in range(1, 200):
+        low, high = wilson(0, n)
+        assert low == 0.0 and 0.0 < high <= 1.0, n
+        low, high = wilson(n, n)
+        assert high == 1.0 and 0.0 <= low < 1.0, n
+        for k in range(n + 1):
+            low, high = wilson(k, n)
+            assert 0.0 <= low <= k / n <= high <= 1.0, (k, n)
+    assert Statistic("collision rate (Wilson)", 0.0, *wilson(0, 3), n=3).text().startswith("collision rate (Wilson) = 0, 95 % CI [0, ")
+    d, low, high = rate_difference(3, 3, 0, 3)
+    assert -1.0 <= low <= d <= high <= 1.0
