@@ -249,3 +249,16 @@ def test_seeds_rerun_with_other_trials_does_not_reuse_the_earlier_parts(tmp_path
 def test_experiment_seed_has_the_range_run_and_sweep_have(tmp_path):
     result = bindbot("experiment", "response-time", "--seed", str(2**32), "--out", str(tmp_path / "out"))
     assert result.returncode == 2 and "--seed: must lie in 0..4294967295" in result.stderr and not (tmp_path / "out").exists()
+
+def test_a_single_experiment_removes_the_controls_of_an_all_report_it_makes_stale(tmp_path):
+    """Review r6 #18: a single experiment into a folder holding an `experiment all` report
+    removed report.md and report.json but left the old run's controls/*.json beside the new
+    results; controls/ goes with the report it belongs to."""
+    out = tmp_path / "results"
+    (out / "controls").mkdir(parents=True)
+    for name in ("report.md", "report.json", "controls/response-time.no-delay.json", "controls/obstacle.label-swap.json"):
+        (out / name).write_text("the earlier 'all' run")
+    result = bindbot("experiment", "response-time", "--trials", "1", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    visible = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
+    assert visible == ["response-time.json", "response-time.png"], visible

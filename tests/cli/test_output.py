@@ -121,3 +121,14 @@ def test_a_file_is_written_whole_never_over_one_that_appeared_meanwhile(tmp_path
     write_file(target, "third", force=True)
     assert target.read_text() == "third"
     assert [p.name for p in tmp_path.iterdir()] == ["export.json"]
+
+
+def test_a_folder_the_results_make_stale_goes_with_them(tmp_path):
+    """``replaces`` may name a folder (an `experiment all` report's controls/): removed whole,
+    with the same moves."""
+    out = tmp_path / "out"
+    (out / "controls").mkdir(parents=True)
+    (out / "controls" / "obstacle.no-delay.json").write_text("the old run's")
+    with staged(out, replaces=("report.md", "report.json", "controls")) as work:
+        (work / "obstacle.json").write_text("{}")
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["obstacle.json"]
