@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import socket
 import sys
 import time
@@ -36,7 +37,7 @@ from engine.sweep.tasks import Task, run_task, trials_per_task
 
 CONNECT_TIMEOUT_S = 10.0
 WORKERS_TIMEOUT_S = 60.0
-STALL_S = 60.0  # no result and no worker for this long: said on stderr (and then again each time)
+STALL_S = float(os.environ.get("BINDBOT_SWEEP_STALL_S", "60"))  # no result and no worker for this long: said on stderr (and then again each time); the variable is for tests
 
 
 @dataclass(frozen=True)
@@ -191,29 +192,41 @@ def dask_map(
     STALL_S, a line on stderr says the run is waiting. Unfinished futures are cancelled on the
     way out."""
     from distributed import CancelledError, wait
+    from distributed.comm.core import CommClosedError
 
     futures = [client.submit(function, item, key=key) for item, key in zip(items, keys)]
     by_key = {f.key: item for f, item in zip(futures, items)}
     pending = set(futures)
+
+    def gone(error: BaseException) -> SweepError:  # cancelled under us: the scheduler is gone
+        reason = "scheduler-connection-lost" if "scheduler-connection-lost" in str(error) else _one_line(error)
+        return SweepError(
+            f"the Dask scheduler went away ({reason}); {len(futures) - len(pending)} of {len(futures)} tasks are "
+            "on disk: the same command again finishes the rest (a sweep's with --resume)"
+        )
+
     try:
         while pending:
-            finished = wait(pending, timeout=STALL_S, return_when="FIRST_COMPLETED").done
+            try:
+                finished = wait(pending, timeout=STALL_S, return_when="FIRST_COMPLETED").done
+            except TimeoutError:  # nothing finished in STALL_S
+                finished = set()
+            except (CancelledError, CommClosedError) as error:
+                raise gone(error) from None
             if not finished:
                 _say_if_stalled(client, len(pending), len(futures))
                 continue
             for future in finished:
-                pending.discard(future)
                 item = by_key[future.key]
                 try:
                     result = future.result()
-                except CancelledError as error:  # cancelled under us: the scheduler is gone
-                    raise SweepError(
-                        f"the Dask scheduler went away before {describe(item)} was done ({_one_line(error)}); "
-                        f"{len(futures) - len(pending) - 1} of {len(futures)} are on disk: the same command again "
-                        "finishes the rest (a sweep's with --resume)"
-                    ) from None
+                except (CancelledError, CommClosedError) as error:
+                    raise gone(error) from None
                 except Exception as error:  # a bug in a task, not a lost worker (Dask reruns those)
+                    if client.status != "running":  # unless the error is the scheduler's going
+                        raise gone(error) from None
                     raise SweepError(f"{describe(item)} failed: {type(error).__name__}: {error}") from error
+                pending.discard(future)
                 arrived(item, result)
                 future.release()
     finally:
@@ -223,7 +236,7 @@ def dask_map(
 
 def _say_if_stalled(client, pending: int, total: int) -> None:
     try:
-        workers = len(client.scheduler_info()["workers"])
+        workers = len(client.nthreads())  # asks the scheduler (scheduler_info() can be the client's cached copy)
     except Exception:  # noqa: BLE001 (the scheduler itself not answering is said the same way)
         workers = 0
     if workers == 0:
@@ -249,7 +262,8 @@ def cluster(scheduler: str | None, workers: int | None) -> Iterator[tuple[object
 
     if scheduler is not None:
         _probe(scheduler)
-        logging.getLogger("distributed").setLevel(logging.CRITICAL)  # its lost-connection tracebacks: ours is one line
+        for name in ("distributed", "distributed.client"):  # their lost-connection tracebacks: ours is one line
+            logging.getLogger(name).setLevel(logging.CRITICAL)
         try:
             client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
         except (OSError, TimeoutError, ValueError) as error:
@@ -273,8 +287,9 @@ def cluster(scheduler: str | None, workers: int | None) -> Iterator[tuple[object
         processes=True,
         protocol="tcp",
         host="127.0.0.1",  # loopback only
-        dashboard_address=":0",  # any free port (None means Dask's 8787), on loopback as the host is
-        scheduler_kwargs={"dashboard": False},  # and no dashboard at all
+        # Dask serves its dashboard whatever is asked (None means its 8787, which a second sweep
+        # finds taken; ":0" all interfaces): a free port on loopback only
+        dashboard_address="127.0.0.1:0",
         silence_logs=logging.CRITICAL,  # a closing cluster's heartbeat complaints are not the user's business
     )
     try:

@@ -524,3 +524,114 @@ def test_a_sweep_killed_while_its_results_are_made_leaves_none_of_them(finished,
     monkeypatch.undo()
     result = bindbot("sweep", str(sweep_file), "--out", str(out), "--resume", "--workers", "1")
     assert result.returncode == 0 and all((out / name).exists() for name in ("trials.parquet", "cells.csv", "sweep.md"))
+
+
+def test_the_local_cluster_listens_on_loopback_only_and_not_on_8787():
+    """Its dashboard was on Dask's 8787 (a second sweep at once printed a port warning)."""
+    import os
+
+    from engine.sweep.runner import cluster
+
+    def listening() -> list[str]:
+        found = subprocess.run(["ss", "-ltnpH"], capture_output=True, text=True).stdout.splitlines()
+        return [line.split()[3] for line in found if f"pid={os.getpid()}," in line]
+
+    if subprocess.run(["ss", "-V"], capture_output=True).returncode != 0:
+        pytest.skip("needs ss (iproute2)")
+    with cluster(None, 1):
+        addresses = listening()
+    assert addresses and all(a.startswith("127.0.0.1:") for a in addresses), addresses
+    assert not any(a.endswith(":8787") for a in addresses), addresses
+
+
+def test_a_sweep_whose_workers_all_died_says_it_waits_and_finishes_with_a_new_one(tmp_path):
+    """Every worker killed: the sweep waited in silence for ever. Now it says so (here after 2 s,
+    BINDBOT_SWEEP_STALL_S) and a new worker finishes it; a scheduler that goes away is one line."""
+    import time
+
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+
+    def start(*args: str) -> subprocess.Popen:
+        return subprocess.Popen([str(BIN / "dask"), *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=ENV, start_new_session=True)
+
+    scheduler = start("scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard")
+    worker = start("worker", address, "--nthreads", "1", "--no-dashboard", "--nworkers", "1")
+    spec = {**SMALL, "seeds": 12, "trials_per_task": 1, "duration_s": 12.0}  # 48 tasks
+    sweep_file = tmp_path / "sweep.json"
+    sweep_file.write_text(json.dumps(spec))
+    out = tmp_path / "stalled"
+    sweep = subprocess.Popen([*CLI, "sweep", str(sweep_file), "--out", str(out), "--scheduler", address],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**ENV, "BINDBOT_SWEEP_STALL_S": "2"})
+    try:
+        deadline = time.monotonic() + 120
+        while not list((out / "parts").glob("task-*.parquet")) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        os.killpg(worker.pid, 9)  # the worker and its nanny's process
+        worker.wait(timeout=20)
+        time.sleep(8)  # longer than the stall time, and than the scheduler's own worker timeout
+        assert sweep.poll() is None  # it waits
+        worker = start("worker", address, "--nthreads", "1", "--no-dashboard", "--nworkers", "1")
+        _, stderr = sweep.communicate(timeout=240)
+        assert sweep.returncode == 0, stderr
+        assert "no Dask worker for 2 s" in stderr, stderr
+        assert pq.read_table(out / "trials.parquet").num_rows == 48
+    finally:
+        for process in (sweep, worker, scheduler):
+            if process.poll() is None:
+                try:
+                    os.killpg(process.pid, 15) if process is not sweep else process.kill()
+                except ProcessLookupError:
+                    pass
+        for process in (sweep, worker, scheduler):
+            try:
+                process.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, 9)
+
+
+def test_a_scheduler_that_goes_away_mid_sweep_is_one_line_and_resume_finishes(reference, tmp_path):
+    """It blamed a task ("task 37 failed: FutureCancelledError ...") after screens of Dask's
+    tracebacks; the parts on disk let --resume finish the same table."""
+    import time
+
+    def start(port: int) -> tuple[subprocess.Popen, subprocess.Popen, str]:
+        address = f"tcp://127.0.0.1:{port}"
+        scheduler = subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=ENV, start_new_session=True)
+        worker = subprocess.Popen([str(BIN / "dask"), "worker", address, "--nthreads", "1", "--no-dashboard", "--nworkers", "1"],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=ENV, start_new_session=True)
+        return scheduler, worker, address
+
+    def stop(*processes: subprocess.Popen) -> None:
+        for process in processes:
+            try:
+                os.killpg(process.pid, 9)
+            except ProcessLookupError:
+                pass
+            process.wait(timeout=20)
+
+    sweep_file = tmp_path / "small.json"
+    sweep_file.write_text(json.dumps({**SMALL, "trials_per_task": 1}))
+    out = tmp_path / "cut"
+    scheduler, worker, address = start(free_port())
+    try:
+        sweep = subprocess.Popen([*CLI, "sweep", str(sweep_file), "--out", str(out), "--scheduler", address],
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+        deadline = time.monotonic() + 120
+        while not list((out / "parts").glob("task-*.parquet")) and time.monotonic() < deadline and sweep.poll() is None:
+            time.sleep(0.05)
+        stop(scheduler)
+        _, stderr = sweep.communicate(timeout=120)
+    finally:
+        stop(scheduler, worker)
+    if sweep.returncode == 0:
+        pytest.skip("the sweep finished before its scheduler was stopped")
+    lines = stderr.strip().splitlines()
+    assert sweep.returncode == 2 and len(lines) == 1 and "the Dask scheduler went away" in lines[0] and "--resume" in lines[0], stderr
+    scheduler, worker, address = start(free_port())
+    try:
+        assert bindbot("sweep", str(sweep_file), "--out", str(out), "--resume", "--scheduler", address).returncode == 0
+    finally:
+        stop(scheduler, worker)
+    assert table(out).equals(reference)
