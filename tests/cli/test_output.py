@@ -132,3 +132,15 @@ def test_a_folder_the_results_make_stale_goes_with_them(tmp_path):
     with staged(out, replaces=("report.md", "report.json", "controls")) as work:
         (work / "obstacle.json").write_text("{}")
     assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["obstacle.json"]
+
+
+def test_a_scheduler_address_with_no_port_or_a_port_out_of_range_is_refused_at_once():
+    """Port 99999 waited 10 s, and "notaport" was said as "no Dask scheduler answers there"."""
+    from app.cli.input import UsageError, check_scheduler
+
+    assert check_scheduler("tcp://127.0.0.1:8786") == "tcp://127.0.0.1:8786"
+    assert check_scheduler("tcp://[::1]:8786") == "tcp://[::1]:8786"
+    for bad in ("tcp://127.0.0.1:99999", "tcp://127.0.0.1:notaport", "tcp://127.0.0.1", "tcp://:8786", "tcp://h:0"):
+        with pytest.raises(UsageError) as raised:
+            check_scheduler(bad)
+        assert "PORT in 1..65535" in str(raised.value), bad
