@@ -448,11 +448,25 @@ def test_compare_two_profiles_side_by_side_on_this_sessions_layout(database):
                    let n = 0; for (let i = 0; i < d.length; i += 4) if (d[i] === 0x6c && d[i + 1] === 0x8e && d[i + 2] === 0xbf) n++; return n; }""",
                 f"compare-arena-{key}",
             ) > 50
+        # the result says what it is of, and goes when one of its inputs changes
+        heading = page.inner_text("#compare-of")
+        assert f"this session's layout (#{session}), seed 0: typical (A) and proprio-delayed (B)" == heading, heading
         # a bad seed: the server's sentence beside the seed field
         page.fill("#compare-seed", "-3")
+        assert page.locator("#compare-result").is_hidden()
         page.click("#compare-go")
         message = error_beside(page, "#compare-seed")
         assert "0 or more" in message and not JARGON.search(message), message  # the validator's words, said plainly
+        # a live setting refused shows what is in force again; an empty one is said, not sent as null
+        idle = page.locator("#live-set-idle_s")
+        idle.fill("5")
+        idle.dispatch_event("change")
+        assert "10" in error_beside(page, "#live-set-idle_s")
+        page.wait_for_function("document.getElementById('live-set-idle_s').value === '120'")
+        idle.fill("")
+        idle.dispatch_event("change")
+        assert "give a number" in error_beside(page, "#live-set-idle_s")
+        assert page.evaluate("window.bindbot.live.settings.idle_s") == 120  # nothing was changed
 
 
 def test_compare_leaves_out_the_toys_each_side_collected_on_the_way(database):
