@@ -23,7 +23,7 @@ from functools import cache
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import ConfigDict, Field, model_validator
+from pydantic import ConfigDict, Field, TypeAdapter, model_validator
 
 from engine.arm.geometry import START_DEG as ARM_START_DEG
 from engine.arm.geometry import ArmGeometry, arm_gaps
@@ -497,8 +497,9 @@ def under_current_rules(level: Level, root: str = "level") -> Level:
 def mended(level: Level, root: str = "level") -> tuple[Level, list[str]]:
     """``level`` made under the current rules by leaving out the items they refuse, and what was
     left out (the rules' own words, one per item). Items are checked in the level's order, so a
-    piece that crowds an earlier one is the one left out. A GameError when what the rules refuse
-    is not an item (the arena, the start) or when the level would lose its last toy."""
+    piece that crowds an earlier one is the one left out, except that a toy crowded by an earlier
+    block or cup keeps its place and the block goes. A GameError when what the rules refuse is
+    not an item (the arena, the start) or when the level would lose its last toy."""
     data = {**level.to_json(), "rules": RULES}
     left_out: list[str] = []
     while True:
@@ -508,9 +509,14 @@ def mended(level: Level, root: str = "level") -> tuple[Level, list[str]]:
             refused = re.match(rf"{re.escape(root)}\.items\[(\d+)\]: (.*)", str(error))
             index = int(refused[1]) if refused else -1
             items = data["items"]
+            crowding = re.search(r" is too near item (\d+) \((box|circle)\)", refused[2]) if refused else None
+            why = refused[2] if refused else ""
+            if crowding and items[index]["kind"] == "target":  # the toy stays; the block before it goes
+                index = int(crowding[1]) - 1
+                why = f"{describe_item(TypeAdapter(AnyItem).validate_python(items[index]))}, left out for the toy after it: {why}"
             rest = items[:index] + items[index + 1 :]
             last_toy = refused is not None and items[index]["kind"] == "target" and not any(item["kind"] == "target" for item in rest)
             if refused is None or last_toy:
                 raise GameError(f"{error} (leaving out pieces cannot mend this level: make it anew)") from None
-            left_out.append(refused[2])
+            left_out.append(why)
             data = {**data, "items": rest}

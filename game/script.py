@@ -26,7 +26,7 @@ import math
 import time
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import ConfigDict, Field, model_validator
+from pydantic import AfterValidator, ConfigDict, Field, model_validator
 
 from engine.input_errors import shown
 from engine.progress import Progress
@@ -34,11 +34,11 @@ from game.commands import TimedCommand
 from game.levels import BUILTIN_ORDER, Layout, LayoutError, Level, builtin_level
 from game.profiles import Profile, ProfileRef, resolve_profile
 from game.session import PlayResult, PlaySession, Recorder
-from game.validation import GameError, Strict, bounded_int, text, validate
+from game.validation import GameError, Strict, bounded_int, no_override, text, validate
 
 MAX_TIMELINE = 10_000
 CODE_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]{1,31}$"
-Nickname = text(40)  # one rule for nicknames too: a script's child and the web's
+Nickname = Annotated[text(40), AfterValidator(no_override)]  # one rule for nicknames too: a script's child and the web's
 
 LevelRef = Union[Literal[BUILTIN_ORDER], Level]
 

@@ -52,12 +52,10 @@ def _only_true(value: bool) -> bool:
 Flag = Annotated[StrictBool, AfterValidator(_only_true), Field(json_schema_extra={"const": True})]
 
 
-# C0 and C1 controls, the direction embeddings, overrides and isolates (one reverses the text
-# after it, in a table cell as anywhere) and Unicode's own line and paragraph separators; text
-# with lines keeps tab, newline and carriage return (a description typed on Windows)
-_CONTROL = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f\u202a-\u202e\u2066-\u2069]")
-_CONTROL_OR_BREAK = re.compile(r"[\x00-\x1f\x7f-\x9f\u202a-\u202e\u2066-\u2069\u2028\u2029]")
-_DIRECTION = re.compile(r"[\u202a-\u202e\u2066-\u2069]")
+# C0 and C1 controls and Unicode's own line and paragraph separators; text with lines keeps tab,
+# newline and carriage return (a description typed on Windows)
+_CONTROL = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f]")
+_CONTROL_OR_BREAK = re.compile(r"[\x00-\x1f\x7f-\x9f\u2028\u2029]")
 
 
 def text(max_length: int, *, lines: bool = False) -> Any:
@@ -67,15 +65,39 @@ def text(max_length: int, *, lines: bool = False) -> Any:
     banned = _CONTROL if lines else _CONTROL_OR_BREAK
 
     def check(value: str) -> str:
-        found = banned.search(value)
-        if found and _DIRECTION.match(found[0]):
-            raise PydanticCustomError("control_character", "must not contain direction-override characters (U+202A..U+202E, U+2066..U+2069)")
-        if found:
+        if banned.search(value):
             raise PydanticCustomError("control_character", "must not contain control characters" + ("" if lines else " or line breaks"))
         return value
 
     # the schema says the same to editors; the check is ours, for its message
     return Annotated[str, Field(max_length=max_length, json_schema_extra={"pattern": f"^[^{banned.pattern[1:-1]}]*$"}), AfterValidator(check)]
+
+
+# The embeddings and overrides (U+202A..U+202E): one reverses the text after it, in a table cell
+# as anywhere. Refused in what a person types now (``no_override``, ``refuse_overrides`` at the
+# edges that take new text), never in what was kept or recorded before the rule, which must read
+# as it was kept. Isolates (U+2066..U+2069) end at their paragraph and are taken.
+_OVERRIDE = re.compile(r"[\u202a-\u202e]")
+OVERRIDE_MESSAGE = "must not contain a character that overrides the text's direction (a right-to-left or left-to-right override or embedding)"
+
+
+def no_override(value: str) -> str:
+    if _OVERRIDE.search(value):
+        raise PydanticCustomError("direction_override", OVERRIDE_MESSAGE)
+    return value
+
+
+def refuse_overrides(data: Any, root: str) -> None:
+    """A GameError naming the first text in ``data`` (a JSON value) that holds an override."""
+    if isinstance(data, str):
+        if _OVERRIDE.search(data):
+            raise GameError(f"{root}: {OVERRIDE_MESSAGE}")
+    elif isinstance(data, dict):
+        for key, value in data.items():
+            refuse_overrides(value, f"{root}.{key}")
+    elif isinstance(data, list):
+        for index, value in enumerate(data):
+            refuse_overrides(value, f"{root}[{index}]")
 
 
 def _fmt(value: float) -> str:

@@ -240,12 +240,14 @@
     return text
       .replace(/^level[^:]*\.items\[\d+\]: /, "").replace(/^level[^:]*: /, "")
       .replace(/ \(the level was made before the current level rules: edit it\)$/, "")
-      .replace(/\b(target|box|circle) at \(([^)]*)\)(?:, [\d.]+ x [\d.]+ m|, radius [\d.]+ m)?/g, (m, kind, at) => `the ${piece[kind]} at (${at})`)
+      .replace(/\b(target|box|circle) at \(([^)]*)\)(?:, [\d.]+ x [\d.]+ m|, radius [\d.]+ m)?/gi, (m, kind, at) => `the ${piece[kind.toLowerCase()]} at (${at})`)
       .replace(/item (\d+) \((target|box|circle)\)/g, (m, n, kind) => `the ${piece[kind]} (piece ${n})`);
   }
   function levelNote(select) {
     const holder = select.closest(".field");
     if (!holder) return;
+    const done = holder.querySelector(":scope > .mend-done");
+    if (done && done.dataset.level !== select.value) done.remove();
     let note = holder.querySelector(":scope > .level-note");
     const why = state.needsEdit && state.needsEdit[select.value];
     if (!why) { if (note) note.remove(); return; }
@@ -265,12 +267,17 @@
       const n = mended.left_out.length;
       const done = `Mended "${level ? level.title || name : name}": ${n ? `left out ${n} piece${n === 1 ? "" : "s"} (${mended.left_out.map((w) => pieceWords(w, arm)).join("; ")})` : "nothing needed leaving out"}. It can be played now.`;
       const hint = select.closest(".field").querySelector(":scope > .mend-done") || document.createElement("p");
-      hint.className = "hint mend-done"; hint.setAttribute("role", "status"); hint.textContent = done;
+      hint.className = "hint mend-done"; hint.setAttribute("role", "status"); hint.textContent = done; hint.dataset.level = name;
       select.closest(".field").append(hint);
       select.focus();
     } catch (error) {
-      out.className = "mend-result error"; out.textContent = error.message;
+      out.className = "mend-result error";
+      out.textContent = /make it anew/.test(error.message)
+        ? `It cannot be mended by leaving pieces out: ${pieceWords(error.message.replace(/ \(leaving out pieces cannot mend this level: make it anew\)$/, ""), arm)}. `
+          + "To make it anew: start a session on a level, place the pieces, and keep the layout under this level's name."
+        : error.message;
       button.disabled = false;
+      out.setAttribute("tabindex", "-1"); out.focus();
     }
   }
 
@@ -499,7 +506,11 @@
     if (!state.live || state.ended) return;
     const box = $("live-settings");
     clearErrors(box);
-    if (control.type === "number" && unreadable([control], [control])) return;
+    if (control.type === "number" && unreadable([control], [control])) {
+      // what is in force goes back in the box (a later change then fires again); the error says why
+      if (state.live.settings) setSettingControls(box, { [decl.name]: state.live.settings[decl.name] }, true);
+      return;
+    }
     // errors are cleared when the answer comes, not before: the page must not shift under a
     // finger that is on its way to another button (a blur fires this change)
     try {
@@ -564,7 +575,10 @@
   }
   // Enter in a plan row starts the plan (the form's first button is the single level's Start)
   $("plan-box").addEventListener("keydown", (event) => {
-    if (event.key === "Enter" && event.target.matches("input")) { event.preventDefault(); $("start").requestSubmit($("plan-go")); }
+    if (event.key === "Enter" && event.target.matches("input")) {
+      event.preventDefault();
+      if (!$("plan-go").disabled) $("start").requestSubmit($("plan-go"));  // not again while one is under way
+    }
   });
   $("plan-add").onclick = () => { addPlanStep(); const rows = $("plan-steps").children; rows[rows.length - 1].querySelector("select").focus(); };
   function planBody() {
@@ -611,6 +625,7 @@
       if (body.attempt_s === null) delete body.attempt_s;
     }
     const button = event.submitter || $("start-go");
+    if (button.disabled) return;  // a start under way (Enter pressed again)
     button.disabled = true;
     try {
       const live = await api("POST", "/api/sessions", body);
@@ -980,8 +995,8 @@
       const level = await api("POST", "/api/levels/keep", { session: state.live.id, name, title: $("keep-level-title").value.trim() });
       await reloadLevels();
       $("keep-done").textContent = `Kept as "${level.title || level.name}"${replaces ? ", in place of your level of that name" : ""}: it is in the level lists now.`;
-    } catch (error) { showError(error, form, $("keep-error")); }
-    finally { $("keep-go").disabled = false; }
+    } catch (error) { showError(error, form, $("keep-error"), (field) => (/^level/.test(field) ? $("keep-name") : null)); }
+    finally { $("keep-go").disabled = false; if (document.activeElement === document.body) $("keep-go").focus(); }
   });
 
   // ------------------------------------------------------------ compare two profiles side by side

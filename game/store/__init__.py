@@ -199,9 +199,15 @@ class Store:
     def add_child(
         self, code: str, nickname: str | None = None, therapist: str | None = None
     ) -> dict[str, Any]:
-        with self.transaction() as db:
-            owner = repository.get_or_create_therapist(db, therapist) if therapist else None
-            return repository.child_json(repository.get_or_create_child(db, code, nickname, owner))
+        def add() -> dict[str, Any]:
+            with self.transaction() as db:
+                owner = repository.get_or_create_therapist(db, therapist) if therapist else None
+                return repository.child_json(repository.get_or_create_child(db, code, nickname, owner))
+
+        try:
+            return add()
+        except Conflict:  # another program made this child at the same moment: found on the second try
+            return add()
 
     def list_children(self) -> list[dict[str, Any]]:
         with self.transaction() as db:

@@ -27,13 +27,14 @@ from concurrent.futures import Future
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
 
+from sqlalchemy import false, update
 from sqlalchemy.exc import IntegrityError, SQLAlchemyError
 from sqlalchemy.orm import sessionmaker
 
 from game.session import Event
 from game.store import repository
 from game.store.database import make_engine
-from game.store.models import Heartbeat, PlaySessionRecord, utc_now
+from game.store.models import EventRecord, Heartbeat, PlaySessionRecord, utc_now
 from game.validation import GameError
 
 if TYPE_CHECKING:
@@ -253,7 +254,10 @@ class RecordWriter:
         return StoreCondition("busy", f"{self._waiting} records are waiting to be written", time.time())
 
     def _probe(self) -> None:
-        """A real write (the heartbeat row), to see whether a failing store has recovered."""
+        """A real write (the heartbeat row), to see whether a failing store has recovered, and a
+        write that changes no row on each table the game writes: it takes their write locks, so a
+        lock held on ``events`` alone (PostgreSQL's LOCK TABLE) keeps the store failing, not the
+        game stepping while its events cannot be written."""
         try:
             with self._sessionmaker() as db, db.begin():
                 row = db.get(Heartbeat, 1)
@@ -261,6 +265,8 @@ class RecordWriter:
                     db.add(Heartbeat(id=1, at=utc_now()))
                 else:
                     row.at = utc_now()
+                for table in (EventRecord, PlaySessionRecord):
+                    db.execute(update(table).where(false()).values(id=table.id))
         except SQLAlchemyError as error:
             self._failed(error)
             return

@@ -307,3 +307,18 @@ def test_sessions_list_selects_each_state_abandoned_included(database_url, capsy
     for state, wanted in (("abandoned", [ids["abandoned"]]), ("finished", [ids["ended"]]), ("interrupted", [])):
         code, text, _ = cli(capsys, "sessions", "list", "--state", state, "--json")
         assert code == 0 and [row["id"] for row in json.loads(text)] == wanted, (state, text)
+
+
+def test_a_write_on_a_read_only_store_is_one_line_not_a_traceback(tmp_path, monkeypatch, capsys):
+    url = f"sqlite:///{tmp_path / 'r.db'}"
+    assert cli(capsys, "children", "add", "C-0001", "--database", url)[0] == 0
+    faults = tmp_path / "faults.json"
+    faults.write_text('{"read_only": true}')
+    monkeypatch.setenv("BINDBOT_STORE_FAULTS", str(faults))
+    code, _, err = cli(capsys, "children", "add", "C-0002", "--database", url)
+    assert code == 1 and err.strip().startswith("bindbot: error: the records cannot be written (read-only)"), err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    pw = tmp_path / "pw"
+    pw.write_text("a long enough password\n")
+    code, _, err = cli(capsys, "therapist", "create", "zed", "--password-file", str(pw), "--database", url)
+    assert code == 1 and len(err.strip().splitlines()) == 1 and "read-only" in err, err

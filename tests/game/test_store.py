@@ -364,6 +364,16 @@ def test_a_postgres_lock_fails_a_write_after_the_busy_timeout_as_locked(database
         waited = time.monotonic() - began
         assert waited < 5.0, waited  # a bound, not a timing: without lock_timeout it waits until the lock is gone
         assert classify(raised.value).kind == "locked"
+        # the writer's probe touches events too: it said "ok" (the heartbeat table was free) and
+        # the game stepped again while its events could not be written
+        from game.store.writer import RecordWriter
+
+        writer = RecordWriter(quick)
+        try:
+            writer._probe()
+            assert writer.condition.kind == "locked", writer.condition
+        finally:
+            writer.close()
     finally:
         release.set()
         holder.join()

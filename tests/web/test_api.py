@@ -417,6 +417,12 @@ def test_mending_a_level_from_before_the_rules_leaves_out_what_they_refuse(ana):
     assert kept["items"] == body["level"]["items"]
     started = ana.post("/api/sessions", json={"level": "old-block"})
     assert started.status_code == 201, started.text
+    # the block listed before the toy it crowds: the toy stays, the block goes (it was "make it anew")
+    ana.app.state.store.save_level(recorded_level(_old_level("block-first", [block, toy, cup])), therapist="ana")
+    first = ana.post("/api/levels/block-first/mend")
+    assert first.status_code == 200, first.text
+    assert [item["kind"] for item in first.json()["level"]["items"]] == ["target", "circle"]
+    assert first.json()["left_out"][0].startswith("box at (-0.05, 0.51), 0.04 x 0.04 m, left out for the toy after it")
 
 
 def test_a_level_whose_last_toy_is_refused_cannot_be_mended_and_is_left_as_it_was(ana):
@@ -459,7 +465,7 @@ def test_a_sessions_layout_is_kept_as_a_level(app, ana):
 def test_a_nickname_or_title_with_a_direction_override_is_refused(ana):
     """U+202E reversed the text after it in the page's table cell."""
     refused = ana.post("/api/children", json={"code": "C-9004", "nickname": "Sky\u202eyks"})
-    assert refused.status_code == 422 and "direction-override" in refused.json()["error"]
+    assert refused.status_code == 422 and "overrides the text's direction" in refused.json()["error"]
     assert ana.get("/api/children").json() == []
     assert ana.post("/api/children", json={"code": "C-9005", "nickname": "سما"}).status_code == 201  # right-to-left text itself is fine
 
@@ -497,3 +503,29 @@ def test_an_account_name_with_a_trailing_newline_is_refused():
     for bad in ("ana\n", "ana\r\n", "a", "Ana"):
         with pytest.raises(AccountError):
             check_username(bad)
+
+
+def test_text_kept_before_the_override_rule_reads_and_plays_as_it_was_kept(ana):
+    """The rule is for what a person types now: a level, a profile and a record kept with an
+    override before it must still open, play, replay and compare (they were 422s)."""
+    from game.levels import builtin_level, recorded_level
+    from game.profiles import BUILTIN_PROFILES
+
+    store = ana.app.state.store
+    title = "Stars \u202eolleh"
+    store.save_level(recorded_level({**builtin_level("reach-the-star").to_json(), "name": "rlo-level", "title": title}), therapist="ana")
+    profile = BUILTIN_PROFILES["typical"].model_copy(update={"name": "rlo-profile", "title": "Slow \u202ewols"})
+    store.save_profile(profile, therapist="ana")
+    assert ana.get("/api/levels/rlo-level").json()["title"] == title
+    assert ana.get("/api/profiles/rlo-profile").status_code == 200
+    assert "rlo-level" not in ana.get("/api/levels").json()["needs_edit"]
+    session = ana.post("/api/sessions", json={"level": "rlo-level", "profile": "rlo-profile", "seed": 1})
+    assert session.status_code == 201, session.text
+    sid = session.json()["id"]
+    ana.post(f"/api/sessions/{sid}/commands", json={"go": True})
+    assert ana.post(f"/api/sessions/{sid}/end").status_code == 200
+    assert ana.get(f"/api/sessions/{sid}/summary.png").status_code == 200
+    assert _compare(ana, session=sid, picture=False).status_code == 200
+    # what is typed now is refused, naming where
+    refused = ana.post("/api/levels", json={**builtin_level("reach-the-star").to_json(), "name": "new-one", "title": title})
+    assert refused.status_code == 422 and "title" in refused.text and "overrides the text's direction" in refused.text

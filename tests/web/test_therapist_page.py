@@ -748,8 +748,10 @@ def test_enter_in_a_plan_row_starts_the_plan_and_unreadable_numbers_are_said_not
         page.wait_for_selector("#plan-steps li:nth-child(2) .plan-attempt[aria-invalid='true']")
         assert "not a number" in row.inner_text() and client.get("/api/sessions").json() == []
         row.locator(".plan-attempt").fill("20")
-        row.locator(".plan-attempt").press("Enter")
+        for _ in range(3):  # pressed again while the first start is under way: still one plan
+            row.locator(".plan-attempt").press("Enter")
         page.wait_for_function("window.bindbot.live !== null && window.bindbot.live.plan !== null")
+        page.wait_for_timeout(1500)
         started = client.get("/api/sessions").json()
         assert len(started) == 1 and started[0]["plan"] is not None, started
         assert page.evaluate("document.activeElement.id") == "live-title"  # focus follows to what started
@@ -767,6 +769,7 @@ def test_a_level_from_before_the_rules_says_why_and_is_mended_on_the_page_and_a_
     block = {"kind": "box", "x": toy["x"], "y": toy["y"] - 0.06, "width": 0.04, "height": 0.04}
     store = Store(database)
     store.save_level(recorded_level({**old, "name": "old-arm", "title": "Old arm", "items": [toy, block, cup]}), therapist="ana")
+    store.save_level(recorded_level({**old, "name": "no-reach", "title": "No reach", "items": [{"kind": "target", "x": 0.45, "y": 0.1}]}), therapist="ana")
     store.close()
     with live_server(database) as server, browser_page(360, 640, mobile=True) as page:
         client = server.login("ana")
@@ -781,8 +784,18 @@ def test_a_level_from_before_the_rules_says_why_and_is_mended_on_the_page_and_a_
         assert "too near" in error_beside(page, "#start-level")
         note.locator("button.mend").click()
         page.wait_for_selector(".field:has(#start-level) .mend-done:has-text('left out 1 piece')")
-        assert note.count() == 0 and "(needs an edit)" not in page.inner_text("#start-level")
+        assert note.count() == 0 and page.inner_text("#start-level option[value='old-arm']") == "Old arm"
         assert [item["kind"] for item in client.get("/api/levels/old-arm").json()["items"]] == ["target", "circle"]
+        page.select_option("#start-level", "free-play")  # the mended line is about old-arm only
+        assert page.locator(".field:has(#start-level) .mend-done").count() == 0
+        # a level whose only toy today's rules refuse cannot be mended: said in words, with the way to make it anew
+        page.select_option("#start-level", "no-reach")
+        page.locator(".field:has(#start-level) .level-note button.mend").click()
+        result = page.locator(".field:has(#start-level) .mend-result.error")
+        result.wait_for()
+        assert "cannot be mended" in result.inner_text() and "keep the layout under this level's name" in result.inner_text()
+        assert "the toy at (0.45, 0.1)" in result.inner_text(), result.inner_text()
+        assert client.get("/api/levels/no-reach").json()["rules"] == 1  # unchanged
         session = start_on_page(page, "free-play")
         assert client.post(f"/api/sessions/{session}/commands", json={"place": {"kind": "box", "x": 0.45, "y": 0.1}}).status_code == 200
         page.fill("#keep-name", "Bad Name")

@@ -13,7 +13,7 @@ from app.web.deps import Live, Records, User
 from app.web.routes.compare import session_layout
 from game.levels import BUILTIN_ORDER, Level, builtin_levels, mended, parse_level, recorded_level, under_current_rules
 from game.profiles import NAME_PATTERN, Name  # levels' names follow the same rule
-from game.validation import GameError, text
+from game.validation import GameError, refuse_overrides, text
 
 StoredName = Annotated[str, FastPath(pattern=NAME_PATTERN, description="a built-in's name or one of yours")]
 router = APIRouter(prefix="/api/levels", tags=["levels"])
@@ -44,6 +44,7 @@ def _refused(definition: dict[str, Any]) -> str | None:
 @router.post("", status_code=status.HTTP_201_CREATED)
 def save_level(records: Records, level: Annotated[dict[str, Any], Body()]) -> dict[str, Any]:
     # game's own validation gives the one-line, field-naming message (-> 422)
+    refuse_overrides(level, "body")  # new text; a level kept before the rule reads as kept
     return _keep(records, parse_level(level, "body"))
 
 
@@ -65,6 +66,7 @@ class KeepBody(BaseModel):
 async def keep_layout(body: KeepBody, user: User, records: Records, live_sessions: Live) -> dict[str, Any]:
     """One of your sessions' layout (a live one's as it is now, else as it ended) kept as one of
     your levels, under ``name`` (replacing a level of yours of that name) and the current rules."""
+    refuse_overrides(body.title, "body.title")
     layout = await session_layout(body.session, user, records, live_sessions)
     level = parse_level({**layout.to_json(), "name": body.name, "title": body.title}, "body")
     return await run_in_threadpool(_keep, records, level)

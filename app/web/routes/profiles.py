@@ -9,7 +9,7 @@ from fastapi import Path as FastPath
 
 from app.web.deps import Records
 from game.profiles import BUILTIN_NAMES, BUILTIN_PROFILES, NAME_PATTERN, Profile
-from game.validation import GameError
+from game.validation import GameError, refuse_overrides
 
 StoredName = Annotated[str, FastPath(pattern=NAME_PATTERN, description="a built-in's name or one of yours")]
 router = APIRouter(prefix="/api/profiles", tags=["profiles"])
@@ -28,6 +28,7 @@ def save_profile(profile: Profile, records: Records) -> dict[str, Any]:
     """Store (or replace) a custom profile under its name. A built-in's name is refused."""
     if profile.name in BUILTIN_PROFILES:
         raise GameError(f"body.name: {profile.name!r} is a built-in profile; choose another name")
+    refuse_overrides(profile.model_dump(mode="json"), "body")  # new text; one kept before the rule reads as kept
     records.save_profile(profile)
     return profile.model_dump(mode="json")
 
