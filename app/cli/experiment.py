@@ -52,7 +52,9 @@ def _experiment(args: argparse.Namespace) -> int:
     if args.name in ("robustness", "seeds"):
         # DIR locked to the end (its parts stay in it across runs); the results made aside and moved in together
         with holding(args.out), staging(args.out) as results:
-            return _on_dask(args, progress, results)
+            said = _on_dask(args, progress, results)
+        print("\n".join(said))  # once the results are in DIR
+        return 0
     # made aside and moved into --out at the end: a killed run leaves the last complete one
     # a single experiment rewrites files a report of 'all' describes: that report goes with them
     with staged(args.out, replaces=() if args.name == "all" else ("report.md", "report.json", "controls")) as work:
@@ -85,21 +87,19 @@ def _check_dask_options(args: argparse.Namespace) -> None:
         check_scheduler(args.scheduler)
 
 
-def _on_dask(args: argparse.Namespace, progress: bool, results: Path) -> int:
+def _on_dask(args: argparse.Namespace, progress: bool, results: Path) -> list[str]:
+    """Robustness or seeds, their results written into ``results``; the lines to print."""
     from engine.experiments import hidden_seeds, robustness
     from engine.sweep import SweepError
 
     try:
         if args.name == "robustness":
             data = robustness.run(args.out, args.trials, args.seed, args.scheduler, args.workers, progress, results_to=results)
-            for fid, row in data["findings"].items():
-                print(f"{fid}: {row['label']} (held in {row['one_at_a_time_held']} of {row['one_at_a_time']} one at a time, {row['hypercube_held']} of {row['hypercube']} together)")
-            print(f"report: {args.out / 'robustness.md'}")
-        else:
-            data = hidden_seeds.run(args.out, args.count or 20, args.trials, args.scheduler, args.workers, progress, results_to=results)
-            for fid, row in data["findings"].items():
-                print(f"{fid}: {row['reproduced']} of {row['seeds']} seeds")
-            print(f"report: {args.out / 'seeds.md'}")
+            lines = [f"{fid}: {row['label']} (held in {row['one_at_a_time_held']} of {row['one_at_a_time']} one at a time, "
+                     f"{row['hypercube_held']} of {row['hypercube']} together)" for fid, row in data["findings"].items()]
+            return [*lines, f"report: {args.out / 'robustness.md'}"]
+        data = hidden_seeds.run(args.out, args.count or 20, args.trials, args.scheduler, args.workers, progress, results_to=results)
+        lines = [f"{fid}: {row['reproduced']} of {row['seeds']} seeds" for fid, row in data["findings"].items()]
+        return [*lines, f"report: {args.out / 'seeds.md'}"]
     except SweepError as error:
         raise UsageError(str(error)) from None
-    return 0

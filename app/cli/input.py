@@ -105,7 +105,7 @@ def check_scheduler(address: str) -> str:
         raise UsageError(f"--scheduler: a Dask address such as tcp://HOST:PORT, got {address!r}")
     if address.startswith(("tcp://", "tls://")):  # a port is a whole number in 1..65535, said now rather than after a wait
         host, colon, port = address.split("//", 1)[1].rstrip("/").rpartition(":")
-        if not colon or not host or not port.isdigit() or not 1 <= int(port) <= 65535:
+        if not colon or not host or not (port.isascii() and port.isdigit()) or not 1 <= int(port) <= 65535:
             raise UsageError(f"--scheduler: a Dask address such as tcp://HOST:PORT with PORT in 1..65535, got {address!r}")
     return address
 

@@ -31,15 +31,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("bindbot: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `bindbot ... | head`: the reader has all it wanted
+        quiet_broken_pipe()
+        return 141  # as a shell reports a command ended by SIGPIPE
     except Exception as error:  # the records cannot be opened or written: one line, status 1
         said = _store_error(error)
         if said is None:
             raise
         print(f"bindbot: error: {said}", file=sys.stderr)
         return 1
-    except BrokenPipeError:  # `bindbot ... | head`: the reader has all it wanted
-        quiet_broken_pipe()
-        return 141  # as a shell reports a command ended by SIGPIPE
 
 
 def _store_error(error: Exception) -> str | None:

@@ -107,16 +107,16 @@ def holding(out: Path, option: str = "--out") -> Iterator[Path]:
     partial folder dealt with first; a folder this call created is removed again when the command
     fails leaving nothing in it. For commands that keep work in ``out`` across runs (a sweep's
     parts), with ``staging`` for their final files."""
-    created = not out.exists()
+    made = _first_missing(out)  # the outermost folder this call makes (None: all there)
     check_out_dir(out, option)
-    lock = _lock(out, option, created)
+    lock = _lock(out, option, made is not None)
     try:
         _recover(out)
         try:
             yield out
         except BaseException:
-            if created:
-                _remove_if_empty(out)
+            if made is not None:
+                _remove_if_empty(out, up_to=made)
             raise
     finally:
         lock.close()  # the kernel lets go of the flock
@@ -134,8 +134,13 @@ def staging(out: Path, option: str = "--out", replaces: tuple[str, ...] = ()) ->
             raise UsageError(f"{option}: cannot write in {out}: {error.strerror}; its earlier results are as they were") from None
         raise
     stale = [name for name in replaces if os.path.lexists(out / name) and not os.path.lexists(work / name)]
-    (work / STALE).write_text("".join(f"{name}\n" for name in stale))
-    _commit(work, out)
+    try:
+        (work / STALE).write_text("".join(f"{name}\n" for name in stale))
+        _commit(work, out)
+    except OSError as error:
+        if error.errno not in DISK_ERRORS:
+            raise
+        raise UsageError(f"{option}: cannot move the results into {out}: {error.strerror}; the next command writing it finishes or drops them") from None
 
 
 def _lock(out: Path, option: str, created: bool):
@@ -176,10 +181,25 @@ def _commit(work: Path, out: Path) -> None:
     shutil.rmtree(work)
 
 
-def _remove_if_empty(out: Path) -> None:
-    """``out`` as it was before this call made it: gone, if only the lock is in it."""
+def _first_missing(out: Path) -> Path | None:
+    """The outermost of ``out`` and its parents that does not exist yet."""
+    missing = None
+    for folder in (out, *out.parents):
+        if os.path.lexists(folder):
+            break
+        missing = folder
+    return missing
+
+
+def _remove_if_empty(out: Path, up_to: Path | None = None) -> None:
+    """``out`` as it was before this call made it: gone, if only the lock is in it, and each
+    parent this call made (up to ``up_to``) that is empty then."""
     try:
         (out / LOCK).unlink(missing_ok=True)
         out.rmdir()
+        for folder in out.parents:
+            if up_to is None or up_to not in (folder, *folder.parents):
+                break
+            folder.rmdir()
     except OSError:
         pass

@@ -43,14 +43,16 @@ def _sweep(args: argparse.Namespace) -> int:
         raise UsageError(f"--out: {args.out} exists and is not a folder")
     try:
         spec = parse_sweep(read_json(args.file), root=str(args.file))
-        # DIR locked from here to the end (a second command writing it is refused); a refused
-        # sweep leaves no DIR it made
+        # every value and cell built as a trial is, the directory: all before anything is made
+        prepared = prepare_sweep(
+            spec, args.out, resume=args.resume, level_resolver=level_scenario,
+            progress=sys.stderr.isatty(), log_every_s=None if sys.stderr.isatty() else LOG_EVERY_S,
+        )
+        # DIR locked from here to the end (a second command writing it is refused), and looked at
+        # again under the lock (another sweep may have begun there meanwhile); a refused sweep
+        # leaves no folder it made
         with holding(args.out):
-            # every value and cell built as a trial is, the directory: all before anything is written
-            prepared = prepare_sweep(
-                spec, args.out, resume=args.resume, level_resolver=level_scenario,
-                progress=sys.stderr.isatty(), log_every_s=None if sys.stderr.isatty() else LOG_EVERY_S,
-            )
+            prepared.store.check(spec, len(prepared.tasks), args.resume, prepared.expected)
             # the parts stay in DIR (a killed sweep resumes from them); the table, summaries,
             # figures and sweep.md are made aside and moved in together
             with staging(args.out) as results:

@@ -46,6 +46,7 @@ def run(out: Path, count: int = DEFAULT_COUNT, trials: int | None = None, schedu
     jobs = [Job(i, seed, name, trials) for i, (seed, name) in enumerate((s, n) for s in range(count) for n in NAMES)]
     started = time.perf_counter()
     results, where = run_jobs(out / "seeds-parts", jobs, run_job, f"bindbot-seeds-{count}-{trials}",
+                              identity=lambda job: {"seed": job.seed, "experiment": job.experiment},
                               scheduler=scheduler, workers=workers, progress=progress, label="seeds")
     findings: dict[str, dict[str, Any]] = {}
     for result in results:

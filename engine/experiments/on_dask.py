@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from engine.progress import progress_bar
+from engine.sweep.spec import SweepError
 
 RUN_FILE = "run.json"
 log = logging.getLogger(__name__)
@@ -30,6 +31,7 @@ def run_jobs(
     function: Callable[[Any], dict],
     tag: str,
     *,
+    identity: Callable[[Any], dict[str, Any]],
     scheduler: str | None = None,
     workers: int | None = None,
     progress: bool = False,
@@ -37,28 +39,63 @@ def run_jobs(
 ) -> tuple[list[dict], str]:
     """``function(job)`` for every job without a part file in ``parts`` (``job.index`` names it),
     on a Dask cluster; returns every job's result, in job order, and where they ran. ``tag``
-    names the run: what decides its results (parts another tag made are removed first)."""
+    names the run: what decides its results (parts another tag made are removed first, once a
+    cluster answers). ``identity(job)``: what its result must hold (a part that does not, or
+    cannot be read, is computed again)."""
     from engine.sweep.runner import cluster, dask_map, warm_up
 
-    _only_this_runs(parts, {"tag": tag, "jobs": len(jobs), "code": code_digest()})
-    done = {int(p.stem.split("-")[1]) for p in parts.glob("job-*.json")}
-    todo = [j for j in jobs if j.index not in done]
-    bar = progress_bar(len(todo), progress, label, unit="run")
+    if parts.is_symlink() or (parts.exists() and not parts.is_dir()):
+        raise SweepError(f"{parts}: not a folder of its own (a file or a link); move it away")
+    with cluster(scheduler, workers) as (client, where, _):  # nothing is removed or written before one answers
+        _only_this_runs(parts, {"tag": tag, "jobs": len(jobs), "code": code_digest()})
+        held = _held_parts(parts, jobs, identity)
+        todo = [j for j in jobs if j.index not in held]
+        bar = progress_bar(len(todo), progress, label, unit="run")
 
-    def arrived(job: Any, result: dict) -> None:
-        path = parts / f"job-{job.index:05d}.json"
-        temporary = path.with_suffix(".tmp")
-        temporary.write_text(json.dumps(result))
-        os.replace(temporary, path)
-        bar.update(1)
+        def arrived(job: Any, result: dict) -> None:
+            _write_part(parts / f"job-{job.index:05d}.json", result)
+            held[job.index] = result
+            bar.update(1)
 
-    with cluster(scheduler, workers) as (client, where, _):
         client.run(warm_up)
         try:
-            dask_map(client, function, todo, [f"{tag}-{j.index}" for j in todo], arrived, describe=str)
+            dask_map(client, function, todo, [f"{tag}-{j.index}" for j in todo], arrived, describe=str, done_before=len(held))
         finally:
             bar.close()
-    return [json.loads((parts / f"job-{j.index:05d}.json").read_text()) for j in jobs], where
+    return [held[j.index] for j in jobs], where
+
+
+def _held_parts(parts: Path, jobs: Sequence[Any], identity: Callable[[Any], dict[str, Any]]) -> dict[int, dict]:
+    """The jobs' results on disk, by index; a part that cannot be read, or is another job's (a
+    copy under its name), is removed with a warning and its job runs again."""
+    held = {}
+    for job in jobs:
+        path = parts / f"job-{job.index:05d}.json"
+        if not os.path.lexists(path):
+            continue
+        if path.is_symlink() or not path.is_file():
+            raise SweepError(f"{path}: not a part (a folder or a link); move it away")
+        try:
+            result = json.loads(path.read_bytes())
+        except (OSError, ValueError) as error:
+            result, why = None, f"cannot be read ({type(error).__name__})"
+        else:
+            why = "is another job's" if not isinstance(result, dict) or any(result.get(k) != v for k, v in identity(job).items()) else ""
+        if result is None or why:
+            log.warning("bindbot: %s %s; its job runs again", path, why)
+            path.unlink()
+            continue
+        held[job.index] = result
+    return held
+
+
+def _write_part(path: Path, result: dict) -> None:
+    temporary = path.with_suffix(".tmp")
+    with open(temporary, "w") as out:
+        out.write(json.dumps(result))
+        out.flush()
+        os.fsync(out.fileno())  # a power cut leaves the old name or a whole part, as the sweep's
+    os.replace(temporary, path)
 
 
 def code_digest() -> str:
@@ -78,8 +115,11 @@ def _only_this_runs(parts: Path, run: dict[str, Any]) -> None:
         except (OSError, ValueError):
             held = None  # none (made before parts said their run), or unreadable: not known to be this run's
         if held != run:
-            made_by = held.get("tag") if isinstance(held, dict) else "an unknown run"
-            log.warning("bindbot: %s held the parts of another run (%s, not %s); starting afresh", parts, made_by, run["tag"])
+            if isinstance(held, dict) and held.get("tag") == run["tag"]:
+                made_by = "the same options, other code: the engine changed since"
+            else:
+                made_by = f"{held.get('tag')}, not {run['tag']}" if isinstance(held, dict) and held.get("tag") else "an unknown run"
+            log.warning("bindbot: %s held the parts of another run (%s); starting afresh", parts, made_by)
             shutil.rmtree(parts)
     parts.mkdir(parents=True, exist_ok=True)
     if not record.exists():

@@ -96,6 +96,7 @@ def run(out: Path, trials: int | None = None, seed: int = 0, scheduler: str | No
     started = time.perf_counter()
     results, where = run_jobs(
         out / "robustness-parts", jobs, run_job, f"bindbot-robustness-{seed}-{trials}-{points}",
+        identity=lambda job: {"variant": job.variant.name, "experiment": job.experiment},
         scheduler=scheduler, workers=workers, progress=progress, label="robustness",
     )
     data = summarise(results, variants, trials, seed, where, time.perf_counter() - started)

@@ -21,6 +21,7 @@ import math
 import os
 import socket
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -64,6 +65,11 @@ class PreparedSweep:
     tasks: list[Task]
     store: SweepStore
 
+    @property
+    def expected(self) -> dict[int, set[tuple[int, int]]]:
+        """Each task's (cell, replicate) pairs, which its part must hold."""
+        return {t.index: {(t.cell, r) for r in t.replicates} for t in self.tasks}
+
 
 def prepare_sweep(
     spec: SweepSpec, out: Path, *, resume: bool = False, level_resolver: LevelResolver | None = None,
@@ -82,8 +88,9 @@ def prepare_sweep(
         bar.close()
     tasks = build_tasks(spec, scenario)
     store = SweepStore(out)
-    store.check(spec, len(tasks), resume, {t.index: {(t.cell, r) for r in t.replicates} for t in tasks})
-    return PreparedSweep(spec, Path(out), resume, scenario, tasks, store)
+    prepared = PreparedSweep(spec, Path(out), resume, scenario, tasks, store)
+    store.check(spec, len(tasks), resume, prepared.expected)
+    return prepared
 
 
 def build_tasks(spec: SweepSpec, scenario: Scenario) -> list[Task]:
@@ -172,7 +179,8 @@ def _compute(client, spec, todo, tasks, done, store, schema, total_trials, progr
             on_task_done(task.index)
 
     try:
-        dask_map(client, run_task, todo, [f"{prefix}-{t.key}" for t in todo], arrived, describe=lambda t: f"task {t.index} (cell {t.cell})")
+        dask_map(client, run_task, todo, [f"{prefix}-{t.key}" for t in todo], arrived,
+                 describe=lambda t: f"task {t.index} (cell {t.cell})", done_before=len(done))
     finally:
         bar.close()
 
@@ -184,6 +192,7 @@ def dask_map(
     keys: list[str],
     arrived: Callable[[object, object], object],
     describe: Callable[[object], str] = str,
+    done_before: int = 0,
 ) -> None:
     """Submit ``function(item)`` for every item under its key and hand each result to
     ``arrived(item, result)`` as soon as it comes, in whatever order the cluster finishes them.
@@ -201,7 +210,7 @@ def dask_map(
     def gone(error: BaseException) -> SweepError:  # cancelled under us: the scheduler is gone
         reason = "scheduler-connection-lost" if "scheduler-connection-lost" in str(error) else _one_line(error)
         return SweepError(
-            f"the Dask scheduler went away ({reason}); {len(futures) - len(pending)} of {len(futures)} tasks are "
+            f"the Dask scheduler went away ({reason}); {done_before + len(futures) - len(pending)} of {done_before + len(futures)} tasks are "
             "on disk: the same command again finishes the rest (a sweep's with --resume)"
         )
 
@@ -219,7 +228,7 @@ def dask_map(
             for future in finished:
                 item = by_key[future.key]
                 try:
-                    result = future.result()
+                    result = _gathered(future, client, len(pending), len(futures))
                 except (CancelledError, CommClosedError) as error:
                     raise gone(error) from None
                 except Exception as error:  # a bug in a task, not a lost worker (Dask reruns those)
@@ -232,6 +241,16 @@ def dask_map(
     finally:
         for future in futures:
             future.cancel()
+
+
+def _gathered(future, client, pending: int, total: int):
+    """``future``'s result; a result held by a worker that died is computed again, so its gather
+    waits like ``wait`` does, saying so when no worker is there."""
+    while True:
+        try:
+            return future.result(timeout=STALL_S)
+        except TimeoutError:
+            _say_if_stalled(client, pending, total)
 
 
 def _say_if_stalled(client, pending: int, total: int) -> None:
@@ -264,10 +283,7 @@ def cluster(scheduler: str | None, workers: int | None) -> Iterator[tuple[object
         _probe(scheduler)
         for name in ("distributed", "distributed.client"):  # their lost-connection tracebacks: ours is one line
             logging.getLogger(name).setLevel(logging.CRITICAL)
-        try:
-            client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
-        except (OSError, TimeoutError, ValueError) as error:
-            raise SweepError(f"--scheduler {scheduler}: no Dask scheduler answers there ({type(error).__name__}: {error})") from None
+        client = _connect(Client, scheduler)
         try:
             try:
                 client.wait_for_workers(1, timeout=WORKERS_TIMEOUT_S)
@@ -302,6 +318,32 @@ def cluster(scheduler: str | None, workers: int | None) -> Iterator[tuple[object
         cluster.close()
 
 
+def _connect(client_type: Callable, address: str):
+    """A Client of the scheduler at ``address``, or a SweepError within about CONNECT_TIMEOUT_S
+    and a half. Dask's handshake read has no deadline of its own (a TLS endpoint that says nothing
+    after its handshake, a listener that sends a frame's length and stops), and a stranger's reply
+    (an SSH banner read as a frame length) fails deep inside it: the connect runs in a thread of
+    its own, given up on at the deadline, and whatever it raises is one line."""
+    made: dict[str, object] = {}
+
+    def connect() -> None:
+        try:
+            made["client"] = client_type(address, timeout=f"{CONNECT_TIMEOUT_S}s")
+        except BaseException as error:  # noqa: BLE001 (said below, in one line)
+            made["error"] = error
+
+    thread = threading.Thread(target=connect, name="bindbot-dask-connect", daemon=True)
+    thread.start()
+    thread.join(CONNECT_TIMEOUT_S * 1.5)
+    if thread.is_alive():
+        raise SweepError(f"--scheduler {address}: no Dask scheduler answers there (its handshake did not end in {CONNECT_TIMEOUT_S * 1.5:g} s)")
+    if "error" in made:
+        error = made["error"]
+        hint = "; tls:// needs Dask's TLS configuration (distributed.comm.tls.*)" if address.startswith("tls://") and isinstance(error, TypeError) else ""
+        raise SweepError(f"--scheduler {address}: no Dask scheduler answers there ({type(error).__name__}: {_one_line(error)}){hint}")
+    return made["client"]
+
+
 def _probe(address: str) -> None:
     """A tcp:// scheduler speaks first (Dask's handshake): one that accepts and says nothing in
     CONNECT_TIMEOUT_S is not one (Dask's own connect would wait on it for ever)."""
@@ -315,6 +357,8 @@ def _probe(address: str) -> None:
                 raise SweepError(f"--scheduler {address}: no Dask scheduler answers there (it closed the connection at once)")
     except TimeoutError:
         raise SweepError(f"--scheduler {address}: no Dask scheduler answers there (it said nothing in {CONNECT_TIMEOUT_S:g} s)") from None
+    except SweepError:
+        raise
     except (OSError, ValueError) as error:
         raise SweepError(f"--scheduler {address}: no Dask scheduler answers there ({type(error).__name__}: {error})") from None
 

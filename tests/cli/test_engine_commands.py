@@ -262,3 +262,25 @@ def test_a_single_experiment_removes_the_controls_of_an_all_report_it_makes_stal
     assert result.returncode == 0, result.stderr
     visible = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
     assert visible == ["response-time.json", "response-time.png"], visible
+
+
+def test_seeds_refused_by_its_scheduler_keeps_the_earlier_parts_and_damaged_parts_run_again(tmp_path):
+    """Another run's parts were removed before the cluster answered (a refused run destroyed a
+    resume's work), a refused run into a new DIR left seeds-parts/run.json, and a damaged or
+    copied part was a traceback or taken as its job's."""
+    out = tmp_path / "seeds"
+    assert bindbot("experiment", "seeds", "--count", "1", "--trials", "2", "--workers", "1", "--out", str(out)).returncode == 0
+    before = {p.name: p.read_bytes() for p in (out / "seeds-parts").iterdir()}
+    refused = bindbot("experiment", "seeds", "--count", "1", "--trials", "3", "--scheduler", "tcp://127.0.0.1:1", "--out", str(out))
+    assert refused.returncode == 2 and {p.name: p.read_bytes() for p in (out / "seeds-parts").iterdir()} == before
+    new = tmp_path / "new"
+    assert bindbot("experiment", "seeds", "--count", "1", "--scheduler", "tcp://127.0.0.1:1", "--out", str(new)).returncode == 2
+    assert not new.exists()
+    reference = json.loads((out / "seeds.json").read_text())["findings"]
+    parts = out / "seeds-parts"
+    (parts / "job-00001.json").write_bytes((parts / "job-00001.json").read_bytes()[:40])  # truncated
+    (parts / "job-00003.json").write_bytes((parts / "job-00002.json").read_bytes())  # another job's, under its name
+    again = bindbot("experiment", "seeds", "--count", "1", "--trials", "2", "--workers", "1", "--out", str(out))
+    assert again.returncode == 0, again.stderr
+    assert "job-00001.json cannot be read" in again.stderr and "job-00003.json is another job's" in again.stderr
+    assert json.loads((out / "seeds.json").read_text())["findings"] == reference

@@ -144,3 +144,11 @@ def test_a_scheduler_address_with_no_port_or_a_port_out_of_range_is_refused_at_o
         with pytest.raises(UsageError) as raised:
             check_scheduler(bad)
         assert "PORT in 1..65535" in str(raised.value), bad
+
+
+def test_a_port_in_other_digits_is_refused_in_one_line():
+    from app.cli.input import UsageError, check_scheduler
+
+    for bad in ("tcp://127.0.0.1:\u00b2", "tcp://127.0.0.1:\u0668\u0667\u0668\u0666"):  # a superscript; Arabic-Indic digits
+        with pytest.raises(UsageError):
+            check_scheduler(bad)

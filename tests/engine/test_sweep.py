@@ -635,3 +635,31 @@ def test_a_scheduler_that_goes_away_mid_sweep_is_one_line_and_resume_finishes(re
     finally:
         stop(scheduler, worker)
     assert table(out).equals(reference)
+
+
+@pytest.mark.parametrize("says", [b"\x00", b"SSH-2.0-OpenSSH_9.2p1 Debian-2\r\n"])
+def test_a_listener_that_says_a_little_or_something_else_is_one_line(tmp_path, says):
+    """One byte then nothing hung for ever (Dask's handshake read has no deadline); an SSH
+    banner was read as a frame length of exbibytes and ended in a 50-line traceback."""
+    import socket
+    import threading
+
+    listener = socket.socket()
+    listener.bind(("127.0.0.1", 0))
+    listener.listen(8)
+    held = []
+
+    def serve() -> None:
+        for _ in range(4):
+            connection, _ = listener.accept()
+            connection.sendall(says)
+            held.append(connection)
+
+    threading.Thread(target=serve, daemon=True).start()
+    sweep_file = tmp_path / "small.json"
+    sweep_file.write_text(json.dumps(SMALL))
+    out = tmp_path / "a" / "b" / "never"
+    result = bindbot("sweep", str(sweep_file), "--out", str(out), "--scheduler", f"tcp://127.0.0.1:{listener.getsockname()[1]}")
+    listener.close()
+    assert result.returncode == 2 and "no Dask scheduler answers there" in result.stderr, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and not (tmp_path / "a").exists()  # nor the folders above DIR
