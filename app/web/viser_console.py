@@ -72,6 +72,7 @@ MAX_WAITING_COMMANDS = 8  # a console's commands queued behind the one in flight
 TUNE_SETTLE_S = 0.25
 # a slider moved this recently is in use: a change made elsewhere does not move it under the hand
 IN_USE_S = 1.0
+SLIDER_OF = {"visual_delay_s": "visual", "proprio_delay_s": "proprio", "window_s": "window"}  # a tune's key -> its slider
 MAX_MESSAGE_BYTES = 1_000_000
 BAR_RADIUS_M = 0.07  # the field's bars stand on a ring this far from the robot's centre
 NONE = "(no live session)"
@@ -176,6 +177,7 @@ class ConsoleView:
         self._tunes_for: LiveSession | None = None
         self._tunes_due = 0.0
         self._moved_at = -math.inf
+        self._sent: dict[str, float] = {}  # the values of this console's last tune (its echo is not followed)
         self._lock = threading.Lock()  # the tunes, the waiting count and the flush flag
         # the console's commands run here, one at a time and in order, never on viser's shared
         # thread pool (a console's flood must not stall the other consoles' callbacks); at most a
@@ -264,6 +266,7 @@ class ConsoleView:
                 return
             tunes, live = self._tunes, self._tunes_for
             self._tunes, self._tunes_for = {}, None
+            self._sent = dict(tunes)
         if live is self.current:
             self._send(live, {"tune": tunes})
 
@@ -396,6 +399,13 @@ class ConsoleView:
         with self._lock:
             if self._tunes or time.monotonic() - self._moved_at < IN_USE_S:
                 return
+            # this console's own tune coming back: the sliders are there already, or have moved
+            # on in a browser whose moves have not all arrived (on a loaded machine); setting
+            # them back to it would take a step away
+            echo = bool(self._sent) and all(abs(float(profile[key]) - value) < 1e-9 for key, value in self._sent.items())
+        if echo:
+            self._show_profile({**profile, **{key: getattr(self, SLIDER_OF[key]).value for key in self._sent}}, live.ghost or "(none)")
+            return
         self._show_profile(profile, live.ghost or "(none)")
 
     def _ended(self, live: LiveSession) -> None:

@@ -178,7 +178,11 @@ def test_twenty_arrow_presses_on_a_consoles_slider_record_one_change_ending_wher
         def visual() -> float:
             return server.ask(session["id"], "describe")["profile"]["visual_delay_s"]
 
-        until(lambda: visual() == 1.0, what="the delay at where the slider rests")
+        try:
+            until(lambda: visual() == 1.0, what="the delay at where the slider rests")
+        except AssertionError:
+            shown = page.get_by_role("slider").first.get_attribute("aria-valuenow")
+            raise AssertionError(f"the session's delay is {visual()}, the slider shows {shown}; gaps {[round(g) for g in gaps]}") from None
         page.wait_for_timeout(1000)  # nothing more comes
         events = client.get(f"/api/sessions/{session['id']}").json()["events"]
         changes = [e for e in events if e["type"] == "profile_changed"]
