@@ -33,7 +33,7 @@ from engine.progress import progress_bar
 from engine.sweep import figures, report, summary
 from engine.sweep.scenario import LevelResolver, Scenario, resolve
 from engine.sweep.spec import SweepError, SweepSpec, check_values, trial_seed
-from engine.sweep.store import SweepStore, table_schema
+from engine.sweep.store import SweepStore, _one_line, table_schema
 from engine.sweep.tasks import Task, run_task, trials_per_task
 
 CONNECT_TIMEOUT_S = 10.0
@@ -264,10 +264,6 @@ def _say_if_stalled(client, pending: int, total: int) -> None:
             "or stop with Ctrl-C: what finished is kept)",
             file=sys.stderr, flush=True,
         )
-
-
-def _one_line(error: BaseException) -> str:
-    return " ".join(str(error).split())[:200] or type(error).__name__
 
 
 def warm_up() -> None:

@@ -160,8 +160,9 @@ def _read_part(path: Path, schema: pa.Schema) -> pa.Table:
         raise SweepError(f"{path}: not a readable part ({_one_line(error)}); delete it and --resume to run its task again") from None
 
 
-def _one_line(error: Exception) -> str:
-    return " ".join(str(error).split())[:200]
+def _one_line(error: BaseException) -> str:
+    """An error's text on one line (its type's name when it has none), for messages."""
+    return " ".join(str(error).split())[:200] or type(error).__name__
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
