@@ -20,6 +20,7 @@ from typing import Any
 
 from engine.progress import progress_bar
 from engine.sweep.spec import SweepError
+from engine.sweep.store import write_atomic
 
 RUN_FILE = "run.json"
 log = logging.getLogger(__name__)
@@ -53,7 +54,7 @@ def run_jobs(
         bar = progress_bar(len(todo), progress, label, unit="run")
 
         def arrived(job: Any, result: dict) -> None:
-            _write_part(parts / f"job-{job.index:05d}.json", result)
+            write_atomic(parts / f"job-{job.index:05d}.json", json.dumps(result).encode())
             held[job.index] = result
             bar.update(1)
 
@@ -89,15 +90,6 @@ def _held_parts(parts: Path, jobs: Sequence[Any], identity: Callable[[Any], dict
     return held
 
 
-def _write_part(path: Path, result: dict) -> None:
-    temporary = path.with_suffix(".tmp")
-    with open(temporary, "w") as out:
-        out.write(json.dumps(result))
-        out.flush()
-        os.fsync(out.fileno())  # a power cut leaves the old name or a whole part, as the sweep's
-    os.replace(temporary, path)
-
-
 def code_digest() -> str:
     """The engine's source (every .py under engine/), hashed: what a part's results also depend on."""
     root = Path(__file__).resolve().parents[1]
@@ -123,6 +115,4 @@ def _only_this_runs(parts: Path, run: dict[str, Any]) -> None:
             shutil.rmtree(parts)
     parts.mkdir(parents=True, exist_ok=True)
     if not record.exists():
-        temporary = record.with_suffix(".tmp")
-        temporary.write_text(json.dumps(run))
-        os.replace(temporary, record)
+        write_atomic(record, json.dumps(run).encode())

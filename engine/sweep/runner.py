@@ -33,7 +33,7 @@ from engine.progress import progress_bar
 from engine.sweep import figures, report, summary
 from engine.sweep.scenario import LevelResolver, Scenario, resolve
 from engine.sweep.spec import SweepError, SweepSpec, check_values, trial_seed
-from engine.sweep.store import SweepStore, _one_line, table_schema
+from engine.sweep.store import SweepStore, one_line, table_schema
 from engine.sweep.tasks import Task, run_task, trials_per_task
 
 CONNECT_TIMEOUT_S = 10.0
@@ -208,7 +208,7 @@ def dask_map(
     pending = set(futures)
 
     def gone(error: BaseException) -> SweepError:  # cancelled under us: the scheduler is gone
-        reason = "scheduler-connection-lost" if "scheduler-connection-lost" in str(error) else _one_line(error)
+        reason = "scheduler-connection-lost" if "scheduler-connection-lost" in str(error) else one_line(error)
         return SweepError(
             f"the Dask scheduler went away ({reason}); {done_before + len(futures) - len(pending)} of {done_before + len(futures)} tasks are "
             "on disk: the same command again finishes the rest (a sweep's with --resume)"
@@ -336,7 +336,7 @@ def _connect(client_type: Callable, address: str):
     if "error" in made:
         error = made["error"]
         hint = "; tls:// needs Dask's TLS configuration (distributed.comm.tls.*)" if address.startswith("tls://") and isinstance(error, TypeError) else ""
-        raise SweepError(f"--scheduler {address}: no Dask scheduler answers there ({type(error).__name__}: {_one_line(error)}){hint}")
+        raise SweepError(f"--scheduler {address}: no Dask scheduler answers there ({type(error).__name__}: {one_line(error)}){hint}")
     return made["client"]
 
 

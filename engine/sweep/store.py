@@ -87,7 +87,7 @@ class SweepStore:
         if (self.out / SPEC_FILE).exists():
             return
         record = {"spec": spec.model_dump(mode="json", by_alias=True), "digest": spec.digest(), "tasks": tasks}
-        _write_atomic(self.out / SPEC_FILE, json.dumps(record, indent=1).encode())
+        write_atomic(self.out / SPEC_FILE, json.dumps(record, indent=1).encode())
 
     def _part_files(self) -> dict[int, Path]:
         """The part files by task index; SweepError naming a file in parts/ that is not one."""
@@ -116,7 +116,7 @@ class SweepStore:
             try:
                 held = pq.read_schema(path)
             except (OSError, pa.ArrowException) as error:
-                raise SweepError(f"--resume: {path}: not a readable part ({_one_line(error)}); delete it to run its task again") from None
+                raise SweepError(f"--resume: {path}: not a readable part ({one_line(error)}); delete it to run its task again") from None
             if not held.remove_metadata().equals(schema):
                 raise SweepError(f"--resume: {path}: its columns are not this sweep's; delete it to run its task again")
             if expected is not None:
@@ -130,13 +130,9 @@ class SweepStore:
         return set(self._part_files())
 
     def write(self, index: int, rows: list[dict[str, Any]], schema: pa.Schema) -> None:
-        table = pa.Table.from_pylist(rows, schema=schema)
-        path = self.parts / f"task-{index:06d}.parquet"
-        temporary = path.with_suffix(".tmp")
-        pq.write_table(table, temporary)
-        with open(temporary, "rb") as written:
-            os.fsync(written.fileno())
-        os.replace(temporary, path)
+        sink = pa.BufferOutputStream()
+        pq.write_table(pa.Table.from_pylist(rows, schema=schema), sink)
+        write_atomic(self.parts / f"task-{index:06d}.parquet", sink.getvalue().to_pybytes())
 
     def assemble(self, schema: pa.Schema, expected_rows: int, to: Path | None = None) -> pa.Table:
         """Every part into trials.parquet in ``to`` (default the sweep's folder), sorted by
@@ -157,15 +153,20 @@ def _read_part(path: Path, schema: pa.Schema) -> pa.Table:
     try:
         return pq.read_table(path, schema=schema)
     except (OSError, pa.ArrowException) as error:
-        raise SweepError(f"{path}: not a readable part ({_one_line(error)}); delete it and --resume to run its task again") from None
+        raise SweepError(f"{path}: not a readable part ({one_line(error)}); delete it and --resume to run its task again") from None
 
 
-def _one_line(error: BaseException) -> str:
+def one_line(error: BaseException) -> str:
     """An error's text on one line (its type's name when it has none), for messages."""
     return " ".join(str(error).split())[:200] or type(error).__name__
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write ``path`` whole or not at all: a kill or a power cut leaves the old file (or none) and
+    at most a ``.tmp`` beside it, never a part-written file under the real name."""
     temporary = path.with_suffix(path.suffix + ".tmp")
-    temporary.write_bytes(data)
+    with open(temporary, "wb") as out:
+        out.write(data)
+        out.flush()
+        os.fsync(out.fileno())
     os.replace(temporary, path)

@@ -12,9 +12,9 @@
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import Any, TypeVar
 
 from sqlalchemy.exc import IntegrityError, OperationalError, SQLAlchemyError
 from sqlalchemy.orm import Session, sessionmaker
@@ -23,7 +23,7 @@ from game.levels import Level
 from game.profiles import Profile
 from game.session import Event
 from game.store import repository
-from game.store.database import NewerSchema, database_url, describe_url, make_engine, upgrade
+from game.store.database import NewerSchema, database_url, describe_url, error_line, make_engine, upgrade
 from game.store.models import PlaySessionRecord, Therapist
 from game.store.repository import NotFound
 from game.store.scoped import Conflict, TherapistStore
@@ -33,15 +33,11 @@ __all__ = ["Conflict", "NotFound", "SessionRecorder", "Store", "StoreUnavailable
 
 
 log = logging.getLogger(__name__)
+T = TypeVar("T")
 
 
 class StoreUnavailable(GameError):
     """The database cannot be opened or reached."""
-
-
-def _reason(error: SQLAlchemyError) -> str:
-    """The database's own first line, without SQLAlchemy's statement and parameters."""
-    return str(getattr(error, "orig", None) or error).strip().splitlines()[0]
 
 
 class SessionRecorder:
@@ -88,7 +84,7 @@ class Store:
         except NewerSchema as error:
             raise StoreUnavailable(f"cannot open the database {describe_url(self.url)}: {error}") from None
         except SQLAlchemyError as error:
-            raise StoreUnavailable(f"cannot open the database {describe_url(self.url)}: {_reason(error)}") from None
+            raise StoreUnavailable(f"cannot open the database {describe_url(self.url)}: {error_line(error)}") from None
         self._sessionmaker = sessionmaker(self.engine, expire_on_commit=False)
         self.interrupted: list[int] = []
         if recover:
@@ -97,7 +93,7 @@ class Store:
             except SQLAlchemyError as error:  # a full disk, a read-only database: the records can still be read
                 log.warning(
                     "bindbot: the records cannot be written now (%s); sessions left running by a stopped process "
-                    "are marked interrupted at the next start that can write", _reason(error)
+                    "are marked interrupted at the next start that can write", error_line(error)
                 )
 
     def close(self) -> None:
@@ -153,6 +149,16 @@ class Store:
         except IntegrityError:
             raise Conflict("that conflicts with a record made at the same moment (a name or code another program took just now); try again") from None
 
+    def retried(self, work: Callable[[Session], T]) -> T:
+        """``work`` in a transaction, tried once more on a Conflict: another program made the same
+        name or code at that moment, and the second try finds (or replaces) what it made."""
+        try:
+            with self.transaction() as db:
+                return work(db)
+        except Conflict:
+            with self.transaction() as db:
+                return work(db)
+
     def recover(self) -> list[int]:
         """Mark sessions whose recording process died as ``interrupted``; returns their ids."""
         with self.transaction() as db:
@@ -199,15 +205,11 @@ class Store:
     def add_child(
         self, code: str, nickname: str | None = None, therapist: str | None = None
     ) -> dict[str, Any]:
-        def add() -> dict[str, Any]:
-            with self.transaction() as db:
-                owner = repository.get_or_create_therapist(db, therapist) if therapist else None
-                return repository.child_json(repository.get_or_create_child(db, code, nickname, owner))
+        def add(db: Session) -> dict[str, Any]:
+            owner = repository.get_or_create_therapist(db, therapist) if therapist else None
+            return repository.child_json(repository.get_or_create_child(db, code, nickname, owner))
 
-        try:
-            return add()
-        except Conflict:  # another program made this child at the same moment: found on the second try
-            return add()
+        return self.retried(add)
 
     def list_children(self) -> list[dict[str, Any]]:
         with self.transaction() as db:

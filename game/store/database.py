@@ -55,6 +55,13 @@ MIN_STATEMENT_S = 5.0
 CONNECT_TIMEOUT_S = 10  # libpq's connect_timeout, whole seconds
 
 
+def error_line(error: BaseException) -> str:
+    """The database's own first line of an error, without SQLAlchemy's statement and parameters
+    (which could hold a password's hash); the error type's name when it says nothing."""
+    said = str(getattr(error, "orig", None) or error).strip()
+    return said.splitlines()[0] if said else type(error).__name__
+
+
 def make_engine(url: str | None = None, *, busy_timeout_s: float = 30.0, pool_size: int | None = None) -> Engine:
     """An engine for ``url``. ``busy_timeout_s``: how long an SQLite write waits for another
     process's lock before it fails with "database is locked"."""

@@ -10,7 +10,6 @@ account was deleted gets ``NotFound``, not a fresh therapist).
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from sqlalchemy import func, select
@@ -227,17 +226,8 @@ class TherapistStore:
             return [record.settings for record in records]
 
     def save_profile(self, profile: Profile) -> None:
-        self._replacing(lambda db: repository.save_profile(db, profile, self._therapist(db)))
-
-    def _replacing(self, save: Callable[[Any], Any]) -> None:
-        """A save that replaces what has its name: one made by another request at the same
-        moment (the insert's unique name taken) is replaced on the second try."""
-        try:
-            with self.store.transaction() as db:
-                save(db)
-        except Conflict:
-            with self.store.transaction() as db:
-                save(db)
+        # replaces what has its name, also one another request made at the same moment
+        self.store.retried(lambda db: repository.save_profile(db, profile, self._therapist(db)))
 
     def load_profile(self, name: str) -> Profile:
         with self.store.transaction() as db:
@@ -251,7 +241,7 @@ class TherapistStore:
             return [record.definition if isinstance(record.definition, dict) else {"name": record.name} for record in records]
 
     def save_level(self, level: Level) -> None:
-        self._replacing(lambda db: repository.save_level(db, level, self._therapist(db)))
+        self.store.retried(lambda db: repository.save_level(db, level, self._therapist(db)))
 
     def load_level(self, name: str) -> Level:
         with self.store.transaction() as db:

@@ -33,7 +33,7 @@ from sqlalchemy.orm import sessionmaker
 
 from game.session import Event
 from game.store import repository
-from game.store.database import make_engine
+from game.store.database import error_line, make_engine
 from game.store.models import EventRecord, Heartbeat, PlaySessionRecord, utc_now
 from game.validation import GameError
 
@@ -76,7 +76,7 @@ class NotRecorded(GameError):
 
 def classify(error: BaseException) -> StoreCondition:
     """A database error as one of the kinds the pages show."""
-    text = str(getattr(error, "orig", None) or error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+    text = error_line(error)
     lowered = text.lower()
     code = getattr(getattr(error, "orig", None), "sqlstate", None)
     if code == "57014":  # PostgreSQL's statement_timeout (database.py): it did not answer in time
@@ -205,8 +205,7 @@ class RecordWriter:
                 self._write(batch.writes)
             except IntegrityError as error:  # this batch is wrong (its session's record is gone), not the store
                 backlog.popleft()
-                reason = str(getattr(error, "orig", None) or error).strip().splitlines()[0]
-                self._done(batch, NotRecorded(StoreCondition("unavailable", f"the session's record cannot take it ({reason})", time.time())))
+                self._done(batch, NotRecorded(StoreCondition("unavailable", f"the session's record cannot take it ({error_line(error)})", time.time())))
                 continue
             except SQLAlchemyError as error:
                 self._failed(error)
