@@ -18,12 +18,11 @@ from __future__ import annotations
 
 import json
 import math
-import re
 from functools import cache
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import ConfigDict, Field, TypeAdapter, model_validator
+from pydantic import ConfigDict, Field, TypeAdapter, ValidationError, model_validator
 
 from engine.arm.geometry import START_DEG as ARM_START_DEG
 from engine.arm.geometry import ArmGeometry, arm_gaps
@@ -182,7 +181,16 @@ class Level(Strict):
 
 
 class LayoutError(GameError):
-    """An item that may not go where it was asked to."""
+    """An item that may not go where it was asked to. A level's own items checked in order also
+    say which one (``index``, into ``level.items``) and the rule's words without that place
+    (``reason``); ``crowding`` is the id of the block or cup an arm's toy has no grasping room
+    beside (``_check_grasp_room``). ``mended`` reads these, not the message."""
+
+    def __init__(self, message: str, *, index: int | None = None, reason: str | None = None, crowding: int | None = None) -> None:
+        super().__init__(message)
+        self.index = index
+        self.reason = reason if reason is not None else message
+        self.crowding = crowding
 
 
 def _box_corners(item: BoxItem) -> list[tuple[float, float]]:
@@ -271,7 +279,8 @@ def _check_grasp_room(item: AnyItem, other: AnyItem, other_id: int) -> None:
         near = "would touch it" if gap <= 0 else f"would be {gap * 100:.1f} cm from it"
         raise LayoutError(
             f"{describe_item(item)} is too near item {other_id} ({other.kind}): the arm's {part} grasping the toy {near}; "
-            f"keep {GRASP_CLEARANCE_M * 100:g} cm between the arm grasping a toy and a block or cup"
+            f"keep {GRASP_CLEARANCE_M * 100:g} cm between the arm grasping a toy and a block or cup",
+            crowding=other_id if item.kind == "target" else None,
         )
 
 
@@ -302,7 +311,7 @@ class Layout:
             try:
                 self.place(item)
             except LayoutError as error:
-                raise LayoutError(f"items[{index}]: {error}") from None
+                raise LayoutError(f"items[{index}]: {error}", index=index, reason=str(error), crowding=error.crowding) from None
 
     @property
     def _who(self) -> str:
@@ -494,6 +503,19 @@ def under_current_rules(level: Level, root: str = "level") -> Level:
         raise GameError(f"{error} (the level was made before the current level rules: edit it)") from None
 
 
+def _refused_item(data: dict[str, Any]) -> LayoutError | None:
+    """The item of the level ``data`` that the rules refuse, as the rule said it (None: what they
+    refuse is not one of its items)."""
+    try:
+        Level.model_validate(data)
+    except ValidationError as error:
+        for detail in error.errors():
+            cause = detail.get("ctx", {}).get("error")
+            if isinstance(cause, LayoutError) and cause.index is not None:
+                return cause
+    return None
+
+
 def mended(level: Level, root: str = "level") -> tuple[Level, list[str]]:
     """``level`` made under the current rules by leaving out the items they refuse, and what was
     left out (the rules' own words, one per item). Items are checked in the level's order, so a
@@ -506,13 +528,12 @@ def mended(level: Level, root: str = "level") -> tuple[Level, list[str]]:
         try:
             return validate(Level, data, root), left_out
         except GameError as error:
-            refused = re.match(rf"{re.escape(root)}\.items\[(\d+)\]: (.*)", str(error))
-            index = int(refused[1]) if refused else -1
+            refused = _refused_item(data)
             items = data["items"]
-            crowding = re.search(r" is too near item (\d+) \((box|circle)\)", refused[2]) if refused else None
-            why = refused[2] if refused else ""
-            if crowding and items[index]["kind"] == "target":  # the toy stays; the block before it goes
-                index = int(crowding[1]) - 1
+            index = refused.index if refused is not None else -1
+            why = refused.reason if refused is not None else ""
+            if refused is not None and refused.crowding is not None:  # the toy stays; the block before it goes
+                index = refused.crowding - 1  # ids count the level's items from 1
                 why = f"{describe_item(TypeAdapter(AnyItem).validate_python(items[index]))}, left out for the toy after it: {why}"
             rest = items[:index] + items[index + 1 :]
             last_toy = refused is not None and items[index]["kind"] == "target" and not any(item["kind"] == "target" for item in rest)

@@ -211,3 +211,34 @@ def test_a_description_may_have_lines_but_no_control_characters():
     for bad in ("a\x00b", "a\x85b", "bell\x07"):
         with pytest.raises(GameError, match="level.description: must not contain control characters"):
             parse_level({**base, "name": "mine", "description": bad}, "level")
+
+
+def _old_arm_level(items: list[dict]):
+    """An arm level as a store kept it before the current rules (no ``rules`` key)."""
+    from game.levels import builtin_level, recorded_level
+
+    old = {key: value for key, value in builtin_level("grasp-the-toy").to_json().items() if key != "rules"}
+    return recorded_level({**old, "name": "old", "items": items})
+
+
+def test_mending_reads_which_item_the_rules_refuse_from_the_rule_not_from_its_message():
+    """``mended`` leaves out the refused item the rule names by place (``LayoutError.index``), and
+    for an arm's toy without grasping room the block it names (``crowding``); the message's form,
+    its root's name included, does not matter."""
+    from game.levels import RULES, Level, mended
+
+    toy = {"kind": "target", "x": -0.05, "y": 0.57, "radius": 0.03}
+    cup = {"kind": "circle", "x": 0.3, "y": 0.45, "radius": 0.04}
+    block = {"kind": "box", "x": -0.05, "y": 0.51, "width": 0.04, "height": 0.04}
+    old = _old_arm_level([block, toy, cup])
+    with pytest.raises(LayoutError) as refused:
+        Layout(Level.model_construct(**{**dict(old), "rules": RULES}))
+    assert (refused.value.index, refused.value.crowding) == (1, 1) and not refused.value.reason.startswith("items[")
+    for root in ("level", "levels/my [1].json"):
+        level, left_out = mended(old, root)
+        assert [item.kind for item in level.items] == ["target", "circle"] and level.rules == RULES
+        assert len(left_out) == 1 and left_out[0].startswith("box at (-0.05, 0.51), 0.04 x 0.04 m, left out for the toy after it")
+    level, left_out = mended(_old_arm_level([toy, block, cup]))
+    assert [item.kind for item in level.items] == ["target", "circle"] and "too near item 1" in left_out[0]
+    with pytest.raises(GameError, match="make it anew"):
+        mended(_old_arm_level([{"kind": "target", "x": 0.45, "y": 0.1}]))
