@@ -19,6 +19,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+import signal
 import socket
 import sys
 import threading
@@ -271,6 +272,14 @@ def warm_up() -> None:
     import engine.experiments.registry  # noqa: F401
 
 
+def dask_setup(worker: object) -> None:
+    """Run by Dask in each LocalCluster worker process as it starts (``preload``): a terminal's
+    Ctrl-C reaches the whole process group, and is the command's to handle. Ignored here, it no
+    longer makes every worker print its own KeyboardInterrupt traceback; the command closes the
+    cluster, which stops them."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 @contextmanager
 def cluster(scheduler: str | None, workers: int | None) -> Iterator[tuple[object, str, int]]:
     from distributed import Client, LocalCluster
@@ -303,6 +312,7 @@ def cluster(scheduler: str | None, workers: int | None) -> Iterator[tuple[object
         # finds taken; ":0" all interfaces): a free port on loopback only
         dashboard_address="127.0.0.1:0",
         silence_logs=logging.CRITICAL,  # a closing cluster's heartbeat complaints are not the user's business
+        preload=[__name__],  # dask_setup above
     )
     try:
         client = Client(cluster)
