@@ -449,7 +449,12 @@ def main(conn: Connection, fps: float = FPS) -> None:
     import gc
     import signal
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the web process's to handle
+    # Ctrl-C, and a service manager's SIGTERM to the whole process group (systemd's default), are
+    # the web process's to handle: it ends every session (recorded as finished), then sends
+    # ("stop",); had the worker died first, its sessions would be lost as "interrupted". It ends
+    # on its own when its pipe does (the web process gone), and Shard.stop kills a stuck one.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     # a worker makes many small, long-lived objects (trails, rows, events): with the default
     # thresholds the collector's full passes over them took a large share of its time; what is
     # loaded now lives as long as the process, and later passes come far less often

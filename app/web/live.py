@@ -721,7 +721,7 @@ class LiveSessions:
             writes = [InterruptWrite(live.id, reason) for live in lost if live.recorded]
             if writes:
                 self.writer.submit(writes)
-        message = '{"type":"error","error":"the engine running this session stopped; it was recorded as interrupted","closed":true}'
+        message = '{"type":"error","error":"the engine running this session stopped; all it recorded is kept, and the session is marked interrupted (at the next start if the records cannot be written now)","closed":true}'
         for live in lost:
             live.closed = True
             live.state = "interrupted"

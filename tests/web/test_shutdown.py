@@ -33,7 +33,7 @@ def _free_port() -> int:
 class Served:
     """`bindbot serve` in a process of its own, with one therapist and some live sessions."""
 
-    def __init__(self, tmp_path: Path, sessions: int = 3) -> None:
+    def __init__(self, tmp_path: Path, sessions: int = 3, *, own_group: bool = False) -> None:
         self.db = tmp_path / "served.db"
         self.url = f"sqlite:///{self.db}"
         add_therapist(self.url, "ana")
@@ -42,6 +42,7 @@ class Served:
         self.process = subprocess.Popen(
             [sys.executable, "-m", "app.cli", "serve", "--port", str(self.port), "--viser-port", "0", "--engine-workers", "1", "--database", self.url],
             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            start_new_session=own_group,  # as a service manager starts it, which signals the whole group
         )
         base = f"http://127.0.0.1:{self.port}"
         deadline = time.monotonic() + 60
@@ -113,3 +114,17 @@ def test_ctrl_c_with_the_records_locked_says_what_was_not_recorded_and_tells_the
     assert "recorded as ended" not in out
     assert last_message(ws) == {"type": "closed", "reason": "the server is shutting down", "why": "server"}
     assert served.states() == ["interrupted"] * 3  # the next start marks them
+
+
+def test_sigterm_to_the_whole_process_group_ends_every_session_as_finished(tmp_path):
+    """systemd's stop (KillMode=control-group), `timeout` or a container's init send SIGTERM to
+    every process of the server's group: the engine worker died of it first, so its sessions
+    were recorded "interrupted" (no summary, no stars) and the watchers were told the engine had
+    crashed. The worker leaves the signal to the web process, which ends them as Ctrl-C does."""
+    served = Served(tmp_path, own_group=True)
+    ws = served.watch(served.sessions[0])
+    os.killpg(served.process.pid, signal.SIGTERM)
+    out, err = served.stop()
+    assert "Traceback" not in err, err
+    assert last_message(ws) == {"type": "closed", "reason": "the server is shutting down", "why": "server"}
+    assert served.states() == ["finished"] * 3
