@@ -95,6 +95,9 @@ class Game:
     ghost: PlaySession | None = None
     ghost_ids: dict[int, int] = field(default_factory=dict)
     pending: Pending | None = None
+    # the frame's data as it stood before the pending command (``hold``), and whether it was sent
+    held: dict[str, Any] | None = None
+    held_sent: bool = False
     frame_no: int = 0
     carry: float = 0.0
     trail_cursor: int = 0
@@ -118,11 +121,11 @@ class Game:
             extra = next(key for key in data if key not in LAYOUT_KEYS)
             raise GameError(f"command.{extra}: not allowed from the play page (allowed: {', '.join(LAYOUT_KEYS)})")
         command = parse_command(data)
-        self.pending = Pending(len(self.session.timeline), None if self.ghost is None else len(self.ghost.timeline), dict(self.ghost_ids))
+        self.hold()
         try:
             events = self.session.apply(command)
         except GameError:
-            self.pending = None
+            self.pending = self.held = None
             raise
         if self.ghost is not None and command.key in LAYOUT_KEYS:
             self._mirror(command, events)
@@ -154,9 +157,21 @@ class Game:
         except GameError:
             pass  # the ghost's robot stands elsewhere: what it cannot take stays out of its world
 
+    def hold(self, ending: bool = False) -> None:
+        """A command is about to change the session: it is pending from now until the web process
+        says its records are durable, and until then the frames show the session as it stands now
+        (with ``pending`` set). Shown at once, a command taken back made an item jump there and
+        back, and its event's seq, shown, was the next real event's too: the pages, which drop a
+        seq they have seen, kept the phantom and never showed the real one."""
+        session, ghost = self.session, self.ghost
+        self.pending = Pending(len(session.timeline), None if ghost is None else len(ghost.timeline), dict(self.ghost_ids), ending=ending)
+        held = session.snapshot(trail_from=self.trail_cursor, events_from=self.events_cursor)
+        held["ghost"] = None if ghost is None else ghost.ghost_view(self.ghost_cursor)
+        self.held, self.held_sent = held, False
+
     def resolve(self, ok: bool) -> None:
         """The web process's word on the pending command: durable (it stands) or not (taken back)."""
-        pending, self.pending = self.pending, None
+        pending, self.pending, self.held = self.pending, None, None
         if pending is None or ok:
             return
         self.session = rebuild(self.session, pending.timeline)
@@ -249,6 +264,8 @@ class Game:
         if full:
             body = session.snapshot()
             body["ghost"] = None if ghost is None else ghost.ghost_view()
+        elif self.held is not None:  # a command is pending: the session as it stood before it
+            body = self._held_delta()
         else:
             body = session.snapshot(trail_from=self.trail_cursor, events_from=self.events_cursor)
             body["ghost"] = None if ghost is None else ghost.ghost_view(self.ghost_cursor)
@@ -258,6 +275,22 @@ class Game:
                 self.ghost_cursor = body["ghost"]["trail_total"]
         body["pending"] = self.pending is not None
         body["store"] = store
+        return body
+
+    def _held_delta(self) -> dict[str, Any]:
+        """The held frame's data: what it had not yet sent the first time, nothing new after."""
+        held = self.held
+        assert held is not None
+        body = dict(held)
+        if not self.held_sent:
+            self.held_sent = True
+            self.trail_cursor, self.events_cursor = held["trail_total"], held["events_total"]
+            if held["ghost"] is not None:
+                self.ghost_cursor = held["ghost"]["trail_total"]
+            return body
+        body.update(trail=[], trail_from=held["trail_total"], events=[])
+        if held["ghost"] is not None:
+            body["ghost"] = {**held["ghost"], "trail": [], "trail_from": held["ghost"]["trail_total"]}
         return body
 
     def describe(self) -> dict[str, Any]:
@@ -329,9 +362,12 @@ class Worker:
             events, _ = game.outbox.take()
             if events:
                 records.append((game.id, events, None))
-            if game.id in self.full_wanted and game.audience:
+            if game.id in self.full_wanted and game.audience and game.pending is None:
                 fulls.append((game.id, *game.frames(True, self.store)))
-        self.full_wanted.clear()
+                self.full_wanted.discard(game.id)
+        # a full frame waits for a pending command's word (it would show the command's effect),
+        # and a session gone needs none
+        self.full_wanted.intersection_update(self.games)
         self._send(("tick", frames, fulls, records))
 
     def _broken(self, game: Game, error: Exception, records: list, frames: list) -> None:
@@ -414,14 +450,14 @@ class Worker:
         events = game.command(data, child)
         records, _ = game.outbox.take()
         if not records:  # nothing to record (go while running): nothing to wait for
-            game.pending = None
+            game.pending = game.held = None
         return {"events": events, "records": records, "info": game.info()}
 
     def _do_end(self, sid: int, why: str = "ended") -> dict[str, Any]:
         game = self._game(sid)
         if game.pending is not None:
             raise GameError("end: a command is still being recorded; try again")
-        game.pending = Pending(len(game.session.timeline), None if game.ghost is None else len(game.ghost.timeline), dict(game.ghost_ids), ending=True)
+        game.hold(ending=True)
         game.session.close(why)
         records, summary = game.outbox.take()
         return {"records": records, "summary": summary}

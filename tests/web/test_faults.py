@@ -194,6 +194,22 @@ def test_an_external_sqlite_lock_held_10_s_stalls_no_frame_and_loses_no_event(tm
     assert "locked" in probe.kinds()  # the condition was shown, typed
     events = check_record(path, session["id"], acked, refused)
     assert events[-1][1] == "ended"
+    _shown_as_recorded(clock.frames, events, refused)
+
+
+def _shown_as_recorded(frames: list[dict], events: list[tuple[int, str, dict]], refused: list[dict]) -> None:
+    """A page saw no refused command take effect (a pending command's effect was shown, then
+    taken back), and every event it saw is the one recorded under its seq (the refused command's
+    seq, shown, went to the next real event, which the pages, dropping seen seqs, never showed)."""
+    where = {(c["place"]["x"], c["place"]["y"]) for c in refused}
+    for frame in frames:
+        seen = {(item["x"], item["y"]) for item in frame.get("items", [])}
+        assert not seen & where, f"frame {frame['frame']} showed a refused command's piece at {seen & where}"
+    recorded = {seq: (kind, data) for seq, kind, data in events}
+    for frame in frames:
+        for event in frame["events"]:
+            kind, data = recorded[event["seq"]]
+            assert event["type"] == kind and all(event[key] == value for key, value in data.items()), (event, kind, data)
 
 
 # ---------------------------------------------------------------------------------- a full disk
