@@ -53,7 +53,7 @@ def _store_error(error: Exception) -> str | None:
         return str(error)
     if isinstance(error, SQLAlchemyError):
         condition = classify(error)
-        return f"the records cannot be written ({condition.kind}): {condition.message}; nothing was changed"
+        return f"the records are unavailable ({condition.kind}): {condition.message}; nothing was changed"
     return None
 
 

@@ -27,7 +27,7 @@ from concurrent.futures import Future
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
 
-from sqlalchemy import false, update
+from sqlalchemy import false, insert, select, update
 from sqlalchemy.exc import IntegrityError, SQLAlchemyError
 from sqlalchemy.orm import sessionmaker
 
@@ -90,7 +90,7 @@ def classify(error: BaseException) -> StoreCondition:
     elif "readonly" in lowered or "read-only" in lowered or code == "25006":
         kind, message = "read-only", f"the database is read-only ({text})"
     else:
-        kind, message = "unavailable", f"the database cannot be written ({text})"
+        kind, message = "unavailable", f"the database cannot be used now ({text})"  # a read's failure too
     return StoreCondition(kind, message, time.time())
 
 
@@ -256,16 +256,27 @@ class RecordWriter:
         """A real write (the heartbeat row), to see whether a failing store has recovered, and a
         write that changes no row on each table the game writes: it takes their write locks, so a
         lock held on ``events`` alone (PostgreSQL's LOCK TABLE) keeps the store failing, not the
-        game stepping while its events cannot be written."""
+        game stepping while its events cannot be written. Then an event row inserted and rolled
+        back: it needs what a real event needs (the INSERT privilege, and on PostgreSQL room for
+        the table to grow where it lives), so a revoked INSERT or a full tablespace of ``events``
+        also keeps it failing; the heartbeat, updated in place elsewhere, saw neither."""
         try:
-            with self._sessionmaker() as db, db.begin():
-                row = db.get(Heartbeat, 1)
-                if row is None:
-                    db.add(Heartbeat(id=1, at=utc_now()))
-                else:
-                    row.at = utc_now()
-                for table in (EventRecord, PlaySessionRecord):
-                    db.execute(update(table).where(false()).values(id=table.id))
+            with self._sessionmaker() as db:
+                with db.begin():
+                    row = db.get(Heartbeat, 1)
+                    if row is None:
+                        db.add(Heartbeat(id=1, at=utc_now()))
+                    else:
+                        row.at = utc_now()
+                    for table in (EventRecord, PlaySessionRecord):
+                        db.execute(update(table).where(false()).values(id=table.id))
+                trial = db.begin()
+                try:
+                    session_id = db.scalar(select(PlaySessionRecord.id).order_by(PlaySessionRecord.id.desc()).limit(1))
+                    if session_id is not None:  # none: no session whose events could wait on it
+                        db.execute(insert(EventRecord).values(session_id=session_id, seq=-1, step=0, t=0.0, type="probe", data={}, created_at=utc_now()))
+                finally:
+                    trial.rollback()
         except SQLAlchemyError as error:
             self._failed(error)
             return

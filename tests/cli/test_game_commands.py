@@ -316,7 +316,7 @@ def test_a_write_on_a_read_only_store_is_one_line_not_a_traceback(tmp_path, monk
     faults.write_text('{"read_only": true}')
     monkeypatch.setenv("BINDBOT_STORE_FAULTS", str(faults))
     code, _, err = cli(capsys, "children", "add", "C-0002", "--database", url)
-    assert code == 1 and err.strip().startswith("bindbot: error: the records cannot be written (read-only)"), err
+    assert code == 1 and err.strip().startswith("bindbot: error: the records are unavailable (read-only): the database is read-only"), err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     pw = tmp_path / "pw"
     pw.write_text("a long enough password\n")

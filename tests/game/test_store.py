@@ -327,6 +327,38 @@ def test_a_kept_profile_in_a_form_this_bindbot_does_not_read_is_a_game_error(sto
     assert "near_amplitude" in str(raised.value) and "older bindbot" in str(raised.value)
 
 
+def test_the_writers_probe_fails_while_an_event_cannot_be_inserted(database_url):
+    """On PostgreSQL the probe (a heartbeat update and no-row updates) said "ok" while INSERT on
+    events was revoked, or its tablespace was full: every command failed, the condition flapped
+    and the game stepped on while no event could be written. It now inserts an event row and
+    rolls it back, which needs what a real event needs. (Only PostgreSQL has privileges.)"""
+    if not database_url.startswith("postgresql"):
+        pytest.skip("PostgreSQL's privileges")
+    from game.store.writer import RecordWriter
+
+    store = Store(database_url)
+    store.start_session(builtin_level("reach-the-star"), BUILTIN_PROFILES["typical"], 1, source="live")
+    owner = create_engine(store.engine.url)
+    writer = RecordWriter(store)
+    try:
+        writer._probe()
+        assert writer.condition.ok, writer.condition
+        with owner.begin() as db:
+            db.execute(text("REVOKE INSERT ON events FROM CURRENT_USER"))
+        writer._probe()
+        assert writer.condition.kind == "unavailable" and "permission denied" in writer.condition.message, writer.condition
+        with owner.begin() as db:
+            db.execute(text("GRANT INSERT ON events TO CURRENT_USER"))
+        writer._probe()
+        assert writer.condition.ok, writer.condition
+        with store.transaction() as db:  # the probe's row was rolled back
+            assert db.scalar(select(func.count()).select_from(EventRecord).where(EventRecord.type == "probe")) == 0
+    finally:
+        writer.close()
+        owner.dispose()
+        store.close()
+
+
 def test_a_postgres_lock_fails_a_write_after_the_busy_timeout_as_locked(database_url):
     """On PostgreSQL a write behind another program's table lock waited for ever (no
     lock_timeout): it now fails after the busy timeout, as SQLite's does, and says "locked"."""
@@ -379,3 +411,15 @@ def test_a_postgres_lock_fails_a_write_after_the_busy_timeout_as_locked(database
         holder.join()
         quick.close()
         locker.dispose()
+
+
+def test_a_database_that_cannot_be_used_is_not_said_to_refuse_only_writes():
+    """A REST read that failed (PostgreSQL's connection slots full, the server stopped) was told
+    "the database cannot be written"."""
+    from sqlalchemy.exc import OperationalError
+
+    from game.store.writer import classify
+
+    condition = classify(OperationalError("SELECT 1", {}, Exception("connection failed: remaining connection slots are reserved\nDETAIL: x")))
+    assert condition.kind == "unavailable" and "written" not in condition.message, condition
+    assert condition.message == "the database cannot be used now (connection failed: remaining connection slots are reserved)"
