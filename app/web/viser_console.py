@@ -177,7 +177,11 @@ class ConsoleView:
         self._tunes_for: LiveSession | None = None
         self._tunes_due = 0.0
         self._moved_at = -math.inf
-        self._sent: dict[str, float] = {}  # the values of this console's last tune (its echo is not followed)
+        # this console's last tune coming back is not followed (see _follow_profile): the profile
+        # it made (the very object the session's description then holds) and the keys it tuned;
+        # while it is on its way, nothing is followed
+        self._echo: tuple[dict, tuple[str, ...]] | None = None
+        self._tune_in_flight = False
         self._lock = threading.Lock()  # the tunes, the waiting count and the flush flag
         # the console's commands run here, one at a time and in order, never on viser's shared
         # thread pool (a console's flood must not stall the other consoles' callbacks); at most a
@@ -266,9 +270,16 @@ class ConsoleView:
                 return
             tunes, live = self._tunes, self._tunes_for
             self._tunes, self._tunes_for = {}, None
-            self._sent = dict(tunes)
-        if live is self.current:
-            self._send(live, {"tune": tunes})
+            self._tune_in_flight = True
+        made = None
+        try:
+            if live is self.current:
+                events = self._send(live, {"tune": tunes})
+                made = next((e["settings"] for e in events if e.get("type") == "profile_changed"), None)
+        finally:
+            with self._lock:
+                self._echo = None if made is None else (made, tuple(tunes))
+                self._tune_in_flight = False
 
     def _drop_tunes(self) -> None:
         with self._lock:
@@ -323,22 +334,24 @@ class ConsoleView:
             self.flush_tunes(now=True)  # a delay set just before Go applies before it
         self._send(self.current, command)
 
-    def _send(self, live: LiveSession | None, command: dict) -> None:
+    def _send(self, live: LiveSession | None, command: dict) -> list[dict[str, Any]]:
         """One command through the session's budget (shared with its sockets and REST) and the
-        durable-before-applied path; what became of it stays in the notice line."""
+        durable-before-applied path; what became of it stays in the notice line. Its events
+        (none when it was not done)."""
         if live is None or live.closed or live.owner != self.owner:
             self.notice.content = "*no live session: nothing was sent*"
-            return
+            return []
         try:
             events = self.console.call(self.console.live.budgeted_command(live, command))
         except TimeoutError:
             self.notice.content = "*not confirmed yet: the change may still be applied*"
-            return
+            return []
         except Exception as error:  # a refused value, the budget, the records: said, the console carries on
             self.notice.content = f"*{error}*"
-            return
+            return []
         refused = [event for event in events if event.get("type") == "refused"]
         self.notice.content = f"*not done: {refused[0].get('reason', 'refused')}*" if refused else ""
+        return events
 
     def _set_ghost(self) -> None:
         if self.current is None:
@@ -397,16 +410,14 @@ class ConsoleView:
         if not profile:
             return
         with self._lock:
-            if self._tunes or time.monotonic() - self._moved_at < IN_USE_S:
+            if self._tunes or self._tune_in_flight or time.monotonic() - self._moved_at < IN_USE_S:
                 return
             # this console's own tune coming back: the sliders are there already, or have moved
             # on in a browser whose moves have not all arrived (on a loaded machine); setting
-            # them back to it would take a step away
-            echo = bool(self._sent) and all(abs(float(profile[key]) - value) < 1e-9 for key, value in self._sent.items())
-        if echo:
-            self._show_profile({**profile, **{key: getattr(self, SLIDER_OF[key]).value for key in self._sent}}, live.ghost or "(none)")
-            return
-        self._show_profile(profile, live.ghost or "(none)")
+            # them back to it would take a step away. Known by the profile it made, not by its
+            # values: a change made elsewhere to the same values is followed.
+            tuned = self._echo[1] if self._echo is not None and self._echo[0] is profile else ()
+        self._show_profile({**profile, **{key: getattr(self, SLIDER_OF[key]).value for key in tuned}}, live.ghost or "(none)")
 
     def _ended(self, live: LiveSession) -> None:
         """The session shown has ended and no other is live: said, and the scene emptied (the

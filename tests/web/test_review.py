@@ -181,6 +181,29 @@ def test_the_consoles_sliders_follow_a_change_made_elsewhere_unless_in_use(datab
         assert ask(client, started["id"], "describe")["profile"]["window_s"] == 2.0
 
 
+def test_a_change_made_elsewhere_to_the_values_this_console_last_sent_is_followed(database_url):
+    """The console knew its own tune's echo by its values, for ever: after it had sent visual
+    0.5, the therapist's page choosing a profile and then tuning back to 0.5 left its slider at
+    1.0 while the session ran at 0.5. The echo is now known by the profile the tune made."""
+    from app.web.viser_console import IN_USE_S, TUNE_SETTLE_S
+
+    with console_on_a_session(database_url) as (client, started, view):
+        command = lambda data: client.post(f"/api/sessions/{started['id']}/commands", json=data)
+        view.visual.value = 0.5  # this console's tune
+        time.sleep(TUNE_SETTLE_S + 0.05)
+        view.flush_tunes()
+        assert ask(client, started["id"], "describe")["profile"]["visual_delay_s"] == 0.5
+        time.sleep(IN_USE_S + 0.05)
+        view.refresh_choices()  # its own echo: the slider stays where it is
+        assert view.visual.value == 0.5
+        assert command({"profile": "visual-delayed"}).status_code == 200  # the therapist's page
+        view.refresh_choices()
+        assert view.visual.value == builtin_profile("visual-delayed").visual_delay_s
+        assert command({"tune": {"visual_delay_s": 0.5}}).status_code == 200  # back to this console's value
+        view.refresh_choices()
+        assert view.visual.value == 0.5 and view.profile.value != "visual-delayed"
+
+
 # ------------------------------------------------------------------ 2. deleting a child that plays
 def test_deleting_a_child_with_a_live_session_is_a_409_and_the_session_goes_on(app, ana):
     assert ana.post("/api/children", json={"code": "C-7", "nickname": "Kit"}).status_code in (200, 201)
