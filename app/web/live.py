@@ -158,6 +158,9 @@ class Watcher:
         self.role = role  # "owner" or "play"
         self.queue: asyncio.Queue[str] = asyncio.Queue(maxsize=QUEUE_FRAMES)
         self.replies: deque[str] = deque()
+        # a command of this client's is being handled: the sender waits for its reply before it
+        # closes (a plan's "next" ends the session before its ack is made)
+        self.answering = False
         self._wake = asyncio.Event()
         self.resync = True  # the first frame is always a full one
         self.dropped = 0

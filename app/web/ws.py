@@ -99,7 +99,7 @@ async def _serve(websocket: WebSocket, live: LiveSession, *, role: str) -> None:
 
     sender = asyncio.create_task(_send(websocket, watcher))
     try:
-        await _receive_commands(websocket, live_sessions, live, child, send, sender)
+        await _receive_commands(websocket, live_sessions, watcher, child, send, sender)
     except (WebSocketDisconnect, WebSocketDisconnected):  # the client left (maybe mid-reply)
         pass
     finally:
@@ -117,7 +117,7 @@ async def _send(websocket: WebSocket, watcher: Watcher) -> None:
     while True:
         message = await watcher.next_message()
         await websocket.send_text(message)
-        if watcher.live.closed and watcher.queue.empty() and not watcher.replies:
+        if watcher.live.closed and watcher.queue.empty() and not watcher.replies and not watcher.answering:
             why = watcher.live.ended_because or "ended"
             if not watcher.live.closed_told:
                 await websocket.send_text(closed_message(why))
@@ -131,8 +131,8 @@ def _utf8_size(text: str, limit: int) -> int:
     return len(text) if len(text) > limit else len(text.encode("utf-8", "surrogatepass"))
 
 
-async def _receive_commands(websocket: WebSocket, live_sessions: LiveSessions, live: LiveSession, child: bool, send, sender: asyncio.Task) -> None:
-    limits = live_sessions.limits
+async def _receive_commands(websocket: WebSocket, live_sessions: LiveSessions, watcher: Watcher, child: bool, send, sender: asyncio.Task) -> None:
+    live, limits = watcher.live, live_sessions.limits
     refusals: deque[float] = deque()  # when this socket's recent commands were over the budget
     while True:
         receive = asyncio.ensure_future(websocket.receive())
@@ -162,7 +162,11 @@ async def _receive_commands(websocket: WebSocket, live_sessions: LiveSessions, l
             # one error reply per run of refusals, not one per message
             reply = None if len(refusals) > 1 else {"type": "error", "error": f"too many commands (at most {limits.commands_per_second:g} a second for this session); ignored until you slow down"}
         else:
-            reply = await _handle(websocket, live_sessions, live, text, child)
+            watcher.answering = True
+            try:
+                reply = await _handle(websocket, live_sessions, live, text, child)
+            finally:
+                watcher.answering = False
         if reply is not None and not send(reply):  # it sends and never reads: gone
             await websocket.close(code=CLOSE_TOO_MANY, reason="replies are not being read")
             return

@@ -161,13 +161,19 @@ def test_a_two_level_plan_moves_on_under_one_code(tmp_path):
             assert refused["type"] == "refused" and "finish this level" in refused["reason"]
             child.send(json.dumps({"go": True}))
             wait_for(lambda: (m := json.loads(child.recv(timeout=5)))["type"] == "frame" and m["state"] == "reached", timeout=60, every=0)
-            child.send(json.dumps({"next": True}))
-            told = wait_for(lambda: (m := json.loads(child.recv(timeout=5)))["type"] == "next" and m, every=0)
+            child.send(json.dumps({"ref": 7, "command": {"next": True}}))
+            said = []  # every message but frames, to the end of the socket: the ack came only sometimes
+            while not said or said[-1]["type"] != "closed":
+                message = json.loads(child.recv(timeout=5))
+                if message["type"] != "frame":
+                    said.append(message)
+            told = next(m for m in said if m["type"] == "next")
             assert told["step"] == 2 and told["of"] == 2 and told["session"] is None
+            acked = [m for m in said if m["type"] == "ack"]
+            assert len(acked) == 1 and acked[0]["ref"] == 7 and acked[0]["next"] == {"step": 2, "of": 2}, said
             to_owner = wait_for(lambda: (m := json.loads(owner.recv(timeout=5)))["type"] == "next" and m, every=0)
             assert to_owner["session"] != started["id"]
-            closed = wait_for(lambda: (m := json.loads(child.recv(timeout=5)))["type"] == "closed" and m, every=0)
-            assert closed["why"] == "next"
+            assert said[-1]["why"] == "next"
         info = client.get(f"/api/play/{code}").json()  # the same code now plays step 2
         assert info["plan"] == {"step": 2, "of": 2} and info["level"]["name"] == "reach-the-star" and info["attempt_s"] == 45
         second = to_owner["session"]

@@ -340,3 +340,34 @@ def test_the_workers_frames_carry_what_snapshot_says():
     full = json.loads(game.frame(True, store, "owner"))
     assert full["full"] is True and full["trail_from"] == 0
     _same({k: v for k, v in full.items() if k not in header}, json.loads(json.dumps(twin.snapshot())))
+
+
+def test_the_sender_of_an_ended_session_waits_for_the_reply_to_the_command_being_handled():
+    """A plan's "next" ends the session before its ack is made: the sender saw the session closed
+    with nothing left to send and stopped, the socket was closed, and the ack was lost (in 2 of
+    7 tries on the child's page, which then said "Waiting for the game to come back")."""
+    import asyncio
+    from types import SimpleNamespace
+
+    from app.web.live import Watcher
+    from app.web.ws import _send
+
+    async def scenario() -> list[str]:
+        sent: list[str] = []
+
+        class Socket:
+            async def send_text(self, text: str) -> None:
+                sent.append(text)
+
+        watcher = Watcher(SimpleNamespace(closed=True, closed_told=True, ended_because="next"), "play")
+        watcher.offer_last('{"type":"next"}')
+        watcher.answering = True  # the "next" command is still being handled
+        sender = asyncio.create_task(_send(Socket(), watcher))
+        await asyncio.sleep(0.1)
+        assert not sender.done() and sent == ['{"type":"next"}']
+        watcher.answering = False
+        watcher.reply('{"type":"ack"}')
+        await asyncio.wait_for(sender, 2)
+        return sent
+
+    assert asyncio.run(scenario()) == ['{"type":"next"}', '{"type":"ack"}']
