@@ -69,7 +69,7 @@
 
   function begin(info) {
     state.info = info;
-    $("title").textContent = info.level.title || "Help the robot find the star";
+    $("title").textContent = info.level.title || (atTable() ? "Help the arm grasp the toy" : "Help the robot find the star");
     canvas.setAttribute("aria-label", `${atTable() ? "The table, the arm on it." : "The play area."} ${PLAY_AREA}`);
     state.attemptS = Number(info.attempt_s || info.level.time_limit_s || 60);
     state.plan = info.plan || null;

@@ -248,3 +248,15 @@ def test_the_palms_steering_field_is_a_fan_round_the_palm_on_a_phone(server, ses
         assert greener(wedge_on) > greener(wedge_off) + 40, (wedge_off, wedge_on)
         assert near(line_on, NOSE, 24) and not near(line_off, NOSE, 24), (line_off, line_on)
         assert page.errors == []
+
+
+def test_an_arm_level_kept_without_a_title_is_headed_in_the_arms_words(server, session):
+    """"Keep the layout as level" with no title: the child's page headed the table, the arm and
+    the toy "Help the robot find the star"."""
+    played = session()
+    kept = server.client.post("/api/levels/keep", json={"session": played["id"], "name": "arm-untitled"})
+    assert kept.status_code == 201, kept.text
+    s = session(level="arm-untitled")
+    with child_page() as page:
+        open_play(page, server, s)
+        assert page.inner_text("#title") == "Help the arm grasp the toy"
