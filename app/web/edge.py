@@ -177,16 +177,18 @@ class BodyTooLarge(HTTPException):
         super().__init__(413, f"request body too large (the limit is {limit} bytes)")
 
 
+def error_body(message: str, **extra: Any) -> dict[str, Any]:
+    """The one shape of an error reply: ``error``, a readable sentence (``detail`` carries the
+    same, as FastAPI's own errors do), and what else the reply says (``field``, ``store``)."""
+    return {"detail": message, "error": message, **extra}
+
+
 async def _plain(send: Send, status: int, text: str) -> None:
-    body = ('{"detail":' + _json_string(text) + "}").encode()
-    await send({"type": "http.response.start", "status": status, "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()), (b"connection", b"close")]})
-    await send({"type": "http.response.body", "body": body})
-
-
-def _json_string(text: str) -> str:
     import json
 
-    return json.dumps(text)
+    body = json.dumps(error_body(text)).encode()
+    await send({"type": "http.response.start", "status": status, "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()), (b"connection", b"close")]})
+    await send({"type": "http.response.body", "body": body})
 
 
 # ---------------------------------------------------------------------------------- connections

@@ -33,7 +33,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.web import ws
 from app.web.auth import LoginLimiter, Sessions
-from app.web.edge import MAX_BODY_BYTES, EdgeGuard, GuardedWebSocketProtocol, OncePerSecond, connection_cap, guarded_protocol, raise_fd_limit
+from app.web.edge import MAX_BODY_BYTES, EdgeGuard, GuardedWebSocketProtocol, OncePerSecond, connection_cap, error_body, guarded_protocol, raise_fd_limit
 from app.web.jobs import Jobs
 from app.web.live import Limits, LiveSessions, Refused
 from app.web.routes import auth as auth_routes
@@ -163,10 +163,9 @@ def quiet_logs() -> None:
 
 
 def _error(status: int, message: str, headers: dict[str, str] | None = None, **extra: Any) -> JSONResponse:
-    """The one builder of an error reply: ``error``, a readable sentence (``detail`` carries the
-    same, as FastAPI's own errors do, unless a 422 gives its list), and ``field`` where one field
-    is at fault."""
-    return JSONResponse({"detail": message, "error": message, **extra}, status_code=status, headers=headers)
+    """An error reply (its shape: ``edge.error_body``, shared with the edge's own replies);
+    ``detail`` is the sentence unless a 422 gives its list, ``field`` where one field is at fault."""
+    return JSONResponse(error_body(message, **extra), status_code=status, headers=headers)
 
 
 def _invalid_input(message: str, detail: list[dict[str, Any]]) -> JSONResponse:
@@ -188,6 +187,22 @@ def _whole_body_problem(errors: list[dict[str, Any]]) -> str | None:
         if first.get("type") in ("model_attributes_type", "model_type", "dict_type"):
             return "the body must be a JSON object, sent as Content-Type application/json"
     return None
+
+
+def _unreadable_body(error: StarletteHTTPException) -> str | None:
+    """What made a body unreadable as JSON, where FastAPI says only "There was an error parsing
+    the body" (400): bytes that are not UTF-8, a number of more digits than Python converts,
+    nesting past the parser's depth. None: not such an error."""
+    cause = error.__cause__
+    if error.status_code != 400 or cause is None:
+        return None
+    if isinstance(cause, UnicodeDecodeError):
+        return f"the body is not UTF-8 text (byte 0x{cause.object[cause.start]:02x} at position {cause.start}); send JSON as UTF-8"
+    if isinstance(cause, RecursionError):
+        return "the body is not valid JSON that can be read: nested too deeply"
+    if isinstance(cause, ValueError) and "digits" in str(cause):
+        return "the body is not valid JSON that can be read: a number in it has too many digits"
+    return f"the body cannot be read as JSON ({type(cause).__name__})"
 
 
 def _without_source(loc: Any) -> tuple:
@@ -257,6 +272,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @app.exception_handler(StarletteHTTPException)
     async def _http_error(_request: Request, error: StarletteHTTPException) -> JSONResponse:
+        unread = _unreadable_body(error)
+        if unread is not None:
+            return _error(422, unread, field=None)
         return _error(error.status_code, str(error.detail), headers=error.headers)
 
     @app.exception_handler(GameError)

@@ -127,6 +127,11 @@ def test_refusals_name_what_the_person_wrote_and_nothing_internal(ana):
     post = lambda path, **kw: _refusal(ana.post(path, **kw))
     assert post("/api/sessions", content=b"not json", headers=JSON) == ("the body is not valid JSON (Expecting value at character 0)", None)
     assert post("/api/children", content=b"", headers=JSON) == ("the body is empty; send a JSON object", None)
+    # bodies FastAPI could not parse at all were its bare 400 "There was an error parsing the body"
+    assert post("/api/levels/keep", content=b'{"session": 1, "name": "x", "title": "\xff\xfe"}', headers=JSON) == (
+        "the body is not UTF-8 text (byte 0xff at position 38); send JSON as UTF-8", None)
+    assert post("/api/sessions", content=b'{"seed": ' + b"9" * 5000 + b"}", headers=JSON)[0].endswith("a number in it has too many digits")
+    assert post("/api/sessions", content=b"[" * 100_000, headers=JSON)[0].endswith("nested too deeply")
     assert post("/api/children", content=b'{"code": "C-1"}', headers={"content-type": "text/plain"})[1] is None
     assert "b'" not in post("/api/children", content=b'{"code": "C-1"}', headers={"content-type": "text/plain"})[0]
     assert post("/api/sessions", json={"level": "L" * 41}) == ("level: must be at most 40 characters (got 'LLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLLL')", "level")

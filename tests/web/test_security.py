@@ -85,6 +85,7 @@ def test_a_foreign_origin_websocket_and_a_cross_origin_post_get_403(server):
     # a no-cors POST from another port carrying the cookie cannot end the session
     ended = ana.post(f"/api/sessions/{session['id']}/end", headers={"Origin": foreign})
     assert ended.status_code == 403
+    assert ended.json()["error"].startswith("origin not allowed")  # the edge's replies have the shape of every error
     assert ana.get(f"/api/sessions/{session['id']}").json()["live"] is not None
     assert ana.post("/api/children", json={"code": "C-1"}, headers={"Origin": "null"}).status_code == 403
     assert ana.post("/api/children", json={"code": "C-1"}, headers={"Origin": server.url}).status_code == 201
@@ -107,7 +108,7 @@ def test_a_50_mb_body_is_refused_before_it_is_read(server):
             yield b"x" * 100_000
 
     answer = httpx.post(f"{server.url}/api/login", content=chunks(), headers={"Content-Type": "application/json"})
-    assert answer.status_code == 413
+    assert answer.status_code == 413 and "too large" in answer.json()["error"]
 
 
 def test_60_concurrent_wrong_logins_run_a_bounded_number_of_checks(server):
