@@ -420,8 +420,8 @@ class ConsoleView:
         self._show_profile({**profile, **{key: getattr(self, SLIDER_OF[key]).value for key in tuned}}, live.ghost or "(none)")
 
     def _ended(self, live: LiveSession) -> None:
-        """The session shown has ended and no other is live: said, and the scene emptied (the
-        next session shown draws it again)."""
+        """The session shown has ended and no other is live: said, and the scene and the panel's
+        plots emptied, the title its body's no more (the next session shown draws them again)."""
         why = live.ended_because or "ended"
         reason = "" if why == "ended" else f" ({CLOSED_REASONS.get(why, why)})"
         self.status.content = f"*session #{live.id} has ended{reason}; no live session now*"
@@ -432,8 +432,12 @@ class ConsoleView:
             scene.remove_by_name(name)
         self._item_nodes = []
         self._remove_arm_static()
+        self.plot.visible = False  # its last data, beside "no live session", looked live
+        for handle in _arm_handles(self._arm_gui):
+            handle.visible = False
+        self.title.content = f"**bindbot console** ({self.owner}) — no live session"
         self._drawn_layout = None
-        self._drawn_body = ""  # the next frame switches the scene to its body again
+        self._drawn_body = ""  # the next frame switches the scene, the plots and the title to its body again
 
     def close(self) -> None:
         self._commands.shutdown(wait=False, cancel_futures=True)

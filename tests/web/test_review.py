@@ -388,6 +388,8 @@ def test_the_console_says_when_the_session_shown_has_ended(database_url):
             time.sleep(0.05)
         view.refresh_choices()
         assert view.current is None and f"session #{started['id']} has ended" in view.status.content
+        # its plots and its body's title went with it (they kept its last data beside "no live session")
+        assert not view.plot.visible and view.title.content.endswith("no live session")
 
 
 def test_a_slow_command_and_a_moved_slider_never_crowd_out_stop(database_url):
