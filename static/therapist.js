@@ -281,7 +281,14 @@
     }
   }
 
-  const levelOptions = () => state.levels.map((l) => option(l.name, (l.title || l.name) + (state.needsEdit && state.needsEdit[l.name] ? " (needs an edit)" : ""))).join("");
+  // a level by its title; where two share one (a kept level may take any, a built-in's too) the
+  // name tells them apart
+  const levelOptions = () => {
+    const label = (l) => l.title || l.name, shared = {};
+    state.levels.forEach((l) => { shared[label(l)] = (shared[label(l)] || 0) + 1; });
+    return state.levels.map((l) => option(l.name, label(l) + (l.title && shared[label(l)] > 1 ? ` (${l.name})` : "")
+      + (state.needsEdit && state.needsEdit[l.name] ? " (needs an edit)" : ""))).join("");
+  };
   const levelNamed = (name) => state.levels.find((l) => l.name === name);
   const attemptDefault = (name) => { const l = levelNamed(name); return !l ? BUILTIN_ATTEMPT_S : l.builtin ? BUILTIN_ATTEMPT_S : l.time_limit_s; };
 

@@ -770,10 +770,14 @@ def test_a_level_from_before_the_rules_says_why_and_is_mended_on_the_page_and_a_
     store = Store(database)
     store.save_level(recorded_level({**old, "name": "old-arm", "title": "Old arm", "items": [toy, block, cup]}), therapist="ana")
     store.save_level(recorded_level({**old, "name": "no-reach", "title": "No reach", "items": [{"kind": "target", "x": 0.45, "y": 0.1}]}), therapist="ana")
+    store.save_level(recorded_level({**builtin_level("grasp-the-toy").to_json(), "name": "grasp-copy"}), therapist="ana")  # a built-in's title
     store.close()
     with live_server(database) as server, browser_page(360, 640, mobile=True) as page:
         client = server.login("ana")
         log_in(page, server)
+        # two levels of one title are told apart by their names (they looked the same)
+        assert page.inner_text("#start-level option[value='grasp-copy']") == "Grasp the toy (grasp-copy)"
+        assert page.inner_text("#start-level option[value='grasp-the-toy']") == "Grasp the toy (grasp-the-toy)"
         page.select_option("#start-level", "old-arm")
         note = page.locator(".field:has(#start-level) .level-note")
         note.wait_for()
