@@ -948,7 +948,14 @@ class ViserConsole:
         # multi-line: Enter reaches the server as a line break in the value (the module's docstring)
         box = gui.add_text("Access token", initial_value="", multiline=True)
         unlock = gui.add_button("Unlock")
-        message = gui.add_markdown("")
+        # viser's page reconnects at once when a connection is closed after too many wrong tokens,
+        # so the closing connection's message is never read: the new one says it
+        address = self.guard.address_of(client.client_id)
+        tried = self.attempts.address_tries(address) if address is not None else 0
+        message = gui.add_markdown(
+            f"*{tried} wrong token{'s' if tried != 1 else ''} tried from this address lately (a connection is closed after "
+            f"{self.attempts.per_connection}): copy the token from the therapist page*" if tried else ""
+        )
         one_at_a_time = threading.Lock()  # Enter and a click, both at once, are two tries in turn
 
         def try_unlock(_event=None) -> None:

@@ -314,9 +314,11 @@ def test_sixth_wrong_token_closes_the_connection_a_fresh_one_still_unlocks(app_s
 
         fresh = await Client.open(port)
         fresh_lock = await Lock.of(fresh)
+        # viser's page reconnects at once, so the closed one's message was never read: the new one says it
+        assert any("wrong tokens tried from this address lately" in s and "copy the token" in s for s in fresh_lock.said()), fresh_lock.said()
         await fresh_lock.try_token(token)
         await fresh.gui("Live session", "GuiDropdownMessage")
-        assert not any("wrong token" in s for s in fresh_lock.said())
+        assert not any("*wrong token* (" in s for s in fresh_lock.said())  # no try counted on the fresh one
         removed = {m["uuid"] for m in fresh.messages if m["type"] == "GuiRemoveMessage"}
         assert {fresh_lock.box["uuid"], fresh_lock.button["uuid"]} <= removed
         assert len(console.views) == 1
