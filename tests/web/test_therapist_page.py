@@ -748,8 +748,11 @@ def test_enter_in_a_plan_row_starts_the_plan_and_unreadable_numbers_are_said_not
         page.wait_for_selector("#plan-steps li:nth-child(2) .plan-attempt[aria-invalid='true']")
         assert "not a number" in row.inner_text() and client.get("/api/sessions").json() == []
         row.locator(".plan-attempt").fill("20")
-        for _ in range(3):  # pressed again while the first start is under way: still one plan
-            row.locator(".plan-attempt").press("Enter")
+        # pressed again while the first start is under way: still one plan. The three presses are
+        # made in the page at once: Playwright's press() focuses the box again before each, and on
+        # a loaded machine the first start had finished by the third (a second plan, as asked)
+        page.evaluate("""() => { const box = document.querySelector("#plan-steps li:nth-child(2) .plan-attempt"); box.focus();
+            for (let k = 0; k < 3; k++) box.dispatchEvent(new KeyboardEvent("keydown", { key: "Enter", bubbles: true, cancelable: true })); }""")
         page.wait_for_function("window.bindbot.live !== null && window.bindbot.live.plan !== null")
         page.wait_for_timeout(1500)
         started = client.get("/api/sessions").json()
