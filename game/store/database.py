@@ -53,6 +53,7 @@ ENV_FAULTS = "BINDBOT_STORE_FAULTS"
 STATEMENT_TIMEOUTS = 20  # a statement may run this many lock waits
 MIN_STATEMENT_S = 5.0
 CONNECT_TIMEOUT_S = 10  # libpq's connect_timeout, whole seconds
+TCP_USER_TIMEOUT_MS = 10_000  # libpq's tcp_user_timeout: data unacknowledged this long ends the connection
 
 
 def error_line(error: BaseException) -> str:
@@ -93,7 +94,12 @@ def _postgres_limits(parsed: Any, busy_timeout_s: float) -> dict[str, Any]:
     ours = f"-c lock_timeout={busy_ms} -c statement_timeout={statement_ms}"
     given = parsed.query.get("options")
     given = " ".join(given) if isinstance(given, tuple) else given
-    return {"options": f"{given} {ours}" if given else ours, "connect_timeout": CONNECT_TIMEOUT_S}
+    limits = {"options": f"{given} {ours}" if given else ours, "connect_timeout": CONNECT_TIMEOUT_S}
+    if "tcp_user_timeout" not in parsed.query:
+        # a server whose host is gone answers nothing, and the kernel would retry for about 15
+        # minutes before a statement failed: libpq drops the connection after this instead
+        limits["tcp_user_timeout"] = TCP_USER_TIMEOUT_MS
+    return limits
 
 
 def _sqlite_pragmas(dbapi_connection, busy_ms: int) -> None:

@@ -45,6 +45,7 @@ CAPACITY = 10_000  # writes waiting at most; past it new work is refused ("busy"
 RETRY_S = 0.25  # between two tries of a failing write, and between probes
 BUSY_TIMEOUT_S = 0.25  # SQLite: how long one try waits for another process's lock
 COMMAND_DEADLINE_S = 1.0  # how long a command may wait for its events to be durable
+STALL_S = 1.0  # a write or probe unanswered this long: the store is "busy" (see _watch)
 
 
 @dataclass(frozen=True)
@@ -140,8 +141,15 @@ class RecordWriter:
         self._lock = threading.Lock()
         self.condition: StoreCondition = OK
         self.written = 0
+        # the condition and when the write (or probe) under way began: changed together, so the
+        # watchdog never marks a write that has just ended
+        self._state = threading.RLock()
+        self._writing_since: float | None = None
+        self._stopped = threading.Event()
         self._thread = threading.Thread(target=self._run, name="bindbot-record-writer", daemon=True)
         self._thread.start()
+        self._watchdog = threading.Thread(target=self._watch, name="bindbot-record-watchdog", daemon=True)
+        self._watchdog.start()
 
     # ------------------------------------------------------------------ submitting
     def submit(self, writes: list[Write], *, deadline_s: float | None = None) -> Future:
@@ -167,9 +175,31 @@ class RecordWriter:
         """Write what is queued (for up to ``timeout_s``), then stop. True when all was written."""
         self._queue.put(None)
         self._thread.join(timeout_s)
+        self._stopped.set()
         done = not self._thread.is_alive() and self._waiting == 0
         self._engine.dispose()
         return done
+
+    def _watch(self) -> None:
+        """A write the database does not answer at all (its server frozen, its host gone: no
+        timeout of the database's own can fire) left the condition "ok", and the game stepped on
+        with nothing being recorded. Past STALL_S the condition says so ("busy"), and stepping and
+        commands wait as for any failure; the write's end, or its error, sets it again."""
+        while not self._stopped.wait(RETRY_S):
+            with self._state:
+                since = self._writing_since
+                if since is not None and self.condition.ok and time.monotonic() - since > STALL_S:
+                    self._set(StoreCondition("busy", f"the database has not answered for {STALL_S:g} s", time.time()))
+
+    def _timed(self, work: Callable[[], None]) -> None:
+        """``work`` (a write or a probe), watched by ``_watch`` while it runs."""
+        with self._state:
+            self._writing_since = time.monotonic()
+        try:
+            work()
+        finally:
+            with self._state:
+                self._writing_since = None
 
     # ------------------------------------------------------------------ the thread
     def _run(self) -> None:
@@ -182,7 +212,7 @@ class RecordWriter:
                 try:
                     item = self._queue.get(timeout=None if self.condition.ok else RETRY_S)
                 except queue.Empty:
-                    self._probe()
+                    self._timed(self._probe)
                     continue
                 if item is None:
                     stopping = True
@@ -202,7 +232,7 @@ class RecordWriter:
                 continue
             batch = backlog[0]
             try:
-                self._write(batch.writes)
+                self._timed(lambda: self._write(batch.writes))
             except IntegrityError as error:  # this batch is wrong (its session's record is gone), not the store
                 backlog.popleft()
                 self._done(batch, NotRecorded(StoreCondition("unavailable", f"the session's record cannot take it ({error_line(error)})", time.time())))
@@ -291,6 +321,10 @@ class RecordWriter:
         self._set(condition)
 
     def _set(self, condition: StoreCondition) -> None:
+        with self._state:
+            self._change(condition)
+
+    def _change(self, condition: StoreCondition) -> None:
         previous = self.condition
         if previous.kind == condition.kind:
             return

@@ -423,3 +423,53 @@ def test_a_database_that_cannot_be_used_is_not_said_to_refuse_only_writes():
     condition = classify(OperationalError("SELECT 1", {}, Exception("connection failed: remaining connection slots are reserved\nDETAIL: x")))
     assert condition.kind == "unavailable" and "written" not in condition.message, condition
     assert condition.message == "the database cannot be used now (connection failed: remaining connection slots are reserved)"
+
+
+def test_a_database_that_does_not_answer_a_write_is_busy_until_it_does(database_url):
+    """A server frozen mid-write (SIGSTOP on PostgreSQL: its kernel still acknowledges, so no
+    timeout fires; on SQLite a write made to hang) left the condition "ok" and the game stepped
+    on with nothing recorded. Past STALL_S the writer's watchdog says "busy"; the answer, when
+    it comes, makes it ok again and nothing is lost."""
+    import os
+    import signal
+    import time
+
+    from game.session import Event
+    from game.store.writer import STALL_S, EventWrite, RecordWriter
+
+    store = Store(database_url)
+    recorder = store.start_session(builtin_level("reach-the-star"), BUILTIN_PROFILES["typical"], 1, source="live")
+    writer = RecordWriter(store)
+    seen: list[str] = []
+    writer.on_change = lambda condition: seen.append(condition.kind)
+    try:
+        if database_url.startswith("postgresql"):
+            with writer._engine.connect() as connection:  # the writer's one pooled connection
+                backend = connection.execute(text("SELECT pg_backend_pid()")).scalar()
+            try:
+                os.kill(backend, signal.SIGSTOP)
+            except PermissionError:
+                pytest.skip("stopping the server's backend needs its user or root")
+            resume = lambda: os.kill(backend, signal.SIGCONT)
+        else:
+            gate, write = __import__("threading").Event(), writer._write
+            writer._write = lambda writes: (gate.wait(30), write(writes))[1]
+            resume = gate.set
+        try:
+            done = writer.submit([EventWrite(recorder.session_id, Event(0, 0, 0.0, "note", {"n": 1}))])
+            deadline = time.monotonic() + STALL_S + 5
+            while writer.condition.ok and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert writer.condition.kind == "busy" and "has not answered" in writer.condition.message, writer.condition
+        finally:
+            resume()
+        done.result(timeout=30)
+        deadline = time.monotonic() + 5
+        while not writer.condition.ok and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert writer.condition.ok and seen[:2] == ["busy", "ok"], seen
+        with store.transaction() as db:
+            assert db.scalar(select(func.count()).select_from(EventRecord).where(EventRecord.session_id == recorder.session_id)) == 1
+    finally:
+        writer.close()
+        store.close()
