@@ -139,12 +139,16 @@ class Store:
         return marked
 
     @contextmanager
-    def transaction(self) -> Iterator[Session]:
+    def transaction(self, *, writing: bool = False) -> Iterator[Session]:
         """A unit of work: committed on success, rolled back on any error. A unique name taken by
         another process at the same moment is a Conflict, one line (the raw error's parameters
-        could hold a password's hash)."""
+        could hold a password's hash). ``writing``: SQLite takes its write lock at the start
+        (BEGIN IMMEDIATE), so what is read cannot change before the write (another writer waits,
+        its busy timeout); on PostgreSQL the reads lock their rows (FOR UPDATE) for that."""
         try:
             with self._sessionmaker() as db, db.begin():
+                if writing and self.engine.dialect.name == "sqlite":
+                    db.connection().exec_driver_sql("BEGIN IMMEDIATE")
                 yield db
         except IntegrityError:
             raise Conflict("that conflicts with a record made at the same moment (a name or code another program took just now); try again") from None

@@ -156,8 +156,11 @@ def save_level(db: Session, level: Level, therapist: Therapist | None = None) ->
     return record.id
 
 
-def load_level(db: Session, name: str, therapist: Therapist | None = None) -> Level:
-    record = db.scalar(select(LevelRecord).where(LevelRecord.name == name, _owned_by(LevelRecord, therapist)))
+def load_level(db: Session, name: str, therapist: Therapist | None = None, *, for_update: bool = False) -> Level:
+    """``for_update``: the row stays locked to this transaction (PostgreSQL; SQLite fails a write
+    made on a read another program's write has overtaken)."""
+    query = select(LevelRecord).where(LevelRecord.name == name, _owned_by(LevelRecord, therapist))
+    record = db.scalar(query.with_for_update() if for_update else query)
     if record is None:
         raise NotFound(f"no stored level {name!r}")
     return recorded_level(record.definition, f"level {record.name!r}")

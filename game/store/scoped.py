@@ -10,7 +10,8 @@ account was deleted gets ``NotFound``, not a fresh therapist).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
@@ -24,6 +25,8 @@ from game.store.repository import NotFound
 
 if TYPE_CHECKING:
     from game.store import SessionRecorder, Store
+
+T = TypeVar("T")
 
 
 class Conflict(ValueError):
@@ -246,3 +249,13 @@ class TherapistStore:
     def load_level(self, name: str) -> Level:
         with self.store.transaction() as db:
             return repository.load_level(db, name, self._therapist(db))
+
+    def change_level(self, name: str, change: Callable[[Level], tuple[Level, T]]) -> tuple[Level, T]:
+        """One of this therapist's levels read, changed and kept under its name in one
+        transaction: a save of the same name meanwhile is not overwritten by the change made to
+        what was read before it (it waits for this one, or this one fails)."""
+        with self.store.transaction(writing=True) as db:
+            owner = self._therapist(db)
+            changed, said = change(repository.load_level(db, name, owner, for_update=True))
+            repository.save_level(db, changed, owner)
+            return changed, said

@@ -473,3 +473,41 @@ def test_a_database_that_does_not_answer_a_write_is_busy_until_it_does(database_
     finally:
         writer.close()
         store.close()
+
+
+def test_a_level_changed_in_one_transaction_never_overwrites_a_save_made_meanwhile(database_url):
+    """Mending read a level and kept the mended one in a second transaction: a keep of that name
+    in between was overwritten by the mend of the older level. Now the read, the change and the
+    save are one transaction: the save made meanwhile waits (PostgreSQL's row lock: here it gives
+    up, "locked") or the change fails (SQLite: its read was overtaken); neither is lost."""
+    from sqlalchemy.exc import SQLAlchemyError
+
+    store = Store(database_url)
+    store.set_password_hash("ana", "$argon2id$secret-hash")
+    records = store.for_therapist("ana")
+    records.save_level(builtin_level("free-play").model_copy(update={"name": "mine"}))
+    other = Store(database_url, busy_timeout_s=0.3, recover=False)
+    outcome: dict[str, str] = {}
+
+    def change(read):
+        try:  # another request keeps a layout under the same name, mid-change
+            other.for_therapist("ana").save_level(read.model_copy(update={"title": "kept meanwhile"}))
+            outcome["keep"] = "saved"
+        except SQLAlchemyError:
+            outcome["keep"] = "refused"
+        return read.model_copy(update={"title": "changed"}), None
+
+    try:
+        records.change_level("mine", change)
+        outcome["change"] = "saved"
+    except SQLAlchemyError:
+        outcome["change"] = "refused"
+    try:
+        final = records.load_level("mine").title
+        assert (outcome, final) in [
+            ({"keep": "refused", "change": "saved"}, "changed"),
+            ({"keep": "saved", "change": "refused"}, "kept meanwhile"),
+        ], (outcome, final)
+    finally:
+        other.close()
+        store.close()

@@ -78,8 +78,7 @@ def mend_level(name: StoredName, records: Records) -> dict[str, Any]:
     out the pieces they refuse, and kept under its name; ``left_out``: what was left out and why."""
     if name in builtin_levels():
         raise GameError(f"path.name: {name!r} is a built-in level: it follows the current rules already")
-    level, left_out = mended(records.load_level(name), "level")
-    records.save_level(level)
+    level, left_out = records.change_level(name, lambda kept: mended(kept, "level"))
     return {"level": level.to_json(), "left_out": left_out}
 
 
