@@ -65,14 +65,15 @@ def replay_record(record: dict[str, Any]) -> PlayResult:
 
 
 def rebuild(session: PlaySession, commands: int) -> PlaySession:
-    """``session`` as it would be had it taken only the first ``commands`` entries of its
-    timeline: a fresh session on its level, first profile and seed, given those commands at
-    their steps and stepped to the same step. This is how a live session takes back a command
-    whose record could not be written (a pymunk space cannot be copied, and the engine is
-    deterministic, so doing it again is exact). The recorder is handed over afterwards: it sees
+    """``session`` as it would be had it taken only the first ``commands`` of the commands it
+    was given (``applied``: the refused ones too, whose events were recorded): a fresh session on
+    its level, first profile and seed, given those commands at their steps and stepped to the
+    same step. This is how a live session takes back a command whose record could not be
+    written (a pymunk space cannot be copied, and the engine is deterministic, so doing it again
+    is exact, events and their seqs included). The recorder is handed over afterwards: it sees
     none of the rebuild."""
     fresh = PlaySession(session.level, session.initial_profile, session.seed)
-    timeline = session.timeline[:commands]
+    timeline = session.applied[:commands]
     actions = [(step_of(entry["t"], fresh.dt), {k: v for k, v in entry.items() if k != "t"}) for entry in timeline]
     next_action = 0
     while True:

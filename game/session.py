@@ -141,7 +141,10 @@ class PlaySession:
         self.layout = Layout(level)
         self.dt = profile.sim_config(level.time_limit_s).dt
         self.events: list[Event] = []
-        self.timeline: list[dict[str, Any]] = []
+        self.timeline: list[dict[str, Any]] = []  # the commands that changed something (a replay's)
+        # every command carried out or refused, at its time: a refused one changes nothing but
+        # records its event, so a rebuild (game.replay.rebuild) gives it again to keep the events
+        self.applied: list[dict[str, Any]] = []
         self.attempts: list[Attempt] = []
         self.closed = False
         self.ended_because: EndReason | None = None
@@ -270,8 +273,10 @@ class PlaySession:
         except (LayoutError, Refused) as error:
             self._emit("refused", refused=cmd.to_json(), reason=str(error))
         produced = self.events[first:]
+        entry = {"t": round(self.t, 6), **cmd.to_json()}
+        self.applied.append(entry)
         if any("command" in event.data for event in produced):
-            self.timeline.append({"t": round(self.t, 6), **cmd.to_json()})
+            self.timeline.append(entry)
         return produced
 
     def place(self, kind: str, x: float, y: float, **size: float) -> list[Event]:

@@ -77,7 +77,8 @@ class Outbox:
 
 @dataclass
 class Pending:
-    """What a command in flight would be taken back to."""
+    """What a command in flight would be taken back to: how many commands the session (and its
+    ghost) had been given (``PlaySession.applied``)."""
 
     timeline: int
     ghost_timeline: int | None
@@ -164,7 +165,7 @@ class Game:
         back, and its event's seq, shown, was the next real event's too: the pages, which drop a
         seq they have seen, kept the phantom and never showed the real one."""
         session, ghost = self.session, self.ghost
-        self.pending = Pending(len(session.timeline), None if ghost is None else len(ghost.timeline), dict(self.ghost_ids), ending=ending)
+        self.pending = Pending(len(session.applied), None if ghost is None else len(ghost.applied), dict(self.ghost_ids), ending=ending)
         held = session.snapshot(trail_from=self.trail_cursor, events_from=self.events_cursor)
         held["ghost"] = None if ghost is None else ghost.ghost_view(self.ghost_cursor)
         self.held, self.held_sent = held, False

@@ -18,6 +18,7 @@ from app.web.engine_worker import Game, Outbox
 from app.web.live import LiveSessions
 from game.levels import builtin_level
 from game.profiles import builtin_profile
+from game.session import PlaySession
 from support import add_therapist, live_server
 
 # timing-sensitive (at least 25 frames a second, a lag under 0.5 s):
@@ -371,3 +372,27 @@ def test_the_sender_of_an_ended_session_waits_for_the_reply_to_the_command_being
         return sent
 
     assert asyncio.run(scenario()) == ['{"type":"next"}', '{"type":"ack"}']
+
+
+def test_taking_a_command_back_keeps_the_refused_events_recorded_before_it():
+    """A refused command (a piece where it may not go) records its event but changes nothing, so
+    it was not in the timeline a take-back rebuilds from: the rebuilt session had fewer events
+    than its record, the next event took a seq already recorded, and every later write of the
+    session failed on the unique (session, seq) for good. The rebuild now gives every command
+    the session was given, refused ones too."""
+    outbox = Outbox()
+    game = Game(1, PlaySession(builtin_level("reach-the-star"), builtin_profile("typical"), 1, recorder=outbox), outbox)
+
+    def command(data: dict, recorded: bool) -> list[tuple[int, str]]:
+        events = game.command(data, False)
+        written, _ = game.outbox.take()
+        if written:
+            game.resolve(recorded)
+        else:
+            game.pending = game.held = None
+        return [(event["seq"], event["type"]) for event in events]
+
+    assert command({"remove": {"id": 99}}, recorded=True) == [(0, "refused")]
+    assert command({"place": {"kind": "circle", "x": 0.3, "y": 0.3, "radius": 0.05}}, recorded=False) == [(1, "item_changed")]
+    assert [(event.seq, event.type) for event in game.session.events] == [(0, "refused")]  # taken back, the refusal kept
+    assert command({"go": True}, recorded=True) == [(1, "started")]  # the next seq, not 0 again
