@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import getpass
 import json
+import signal
 import sys
 from pathlib import Path
 
@@ -134,16 +135,32 @@ def _serve(args: argparse.Namespace) -> int:
         if host not in ("127.0.0.1", "localhost", "::1"):
             print(f"bindbot: note: {what}listening on {host}, reachable from other machines", file=sys.stderr)
     code = 0
+
+    def terminated(_signum: int, _frame: object) -> None:
+        raise _Terminated
+
+    # uvicorn raises the signal that stopped it again once it has stopped everything: Ctrl-C as
+    # KeyboardInterrupt, and SIGTERM (a service manager's stop) through this handler, not its
+    # default action, which ended the process before the line below said what was recorded
+    previous = signal.signal(signal.SIGTERM, terminated)
     try:
         server(app, args.host, port).run()
-    except KeyboardInterrupt:  # uvicorn raises the Ctrl-C again once it has stopped everything
+    except KeyboardInterrupt:
         code = 130
+    except _Terminated:
+        code = 143  # as a shell reports a command ended by SIGTERM
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     missed = app.state.live.not_recorded_at_end
     if missed:
         print(f"bindbot: stopped; {missed} live session(s) could not be recorded as ended (the records could not be written); the next start marks them interrupted", file=sys.stderr, flush=True)
     else:
         print("bindbot: stopped; live sessions were recorded as ended", flush=True)
     return code
+
+
+class _Terminated(Exception):
+    """SIGTERM, raised again by uvicorn once the server has stopped (see _serve)."""
 
 
 def _therapist_create(args: argparse.Namespace) -> int:

@@ -128,3 +128,20 @@ def test_sigterm_to_the_whole_process_group_ends_every_session_as_finished(tmp_p
     assert "Traceback" not in err, err
     assert last_message(ws) == {"type": "closed", "reason": "the server is shutting down", "why": "server"}
     assert served.states() == ["finished"] * 3
+    # and it says so: uvicorn raised SIGTERM again once stopped, and its default action ended the
+    # process before the closing line
+    assert served.process.returncode == 143 and "live sessions were recorded as ended" in out, (served.process.returncode, out)
+
+
+def test_sigterm_with_the_records_locked_says_what_was_not_recorded(tmp_path):
+    served = Served(tmp_path, own_group=True)
+    holder = sqlite3.connect(served.db, timeout=5, isolation_level=None)
+    holder.execute("BEGIN EXCLUSIVE")
+    try:
+        os.killpg(served.process.pid, signal.SIGTERM)
+        out, err = served.stop()
+    finally:
+        holder.execute("COMMIT")
+        holder.close()
+    assert served.process.returncode == 143 and "3 live session(s) could not be recorded as ended" in err, (served.process.returncode, err)
+    assert served.states() == ["interrupted"] * 3  # the next start marks them
