@@ -27,7 +27,7 @@ from concurrent.futures import Future
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
 
-from sqlalchemy import false, insert, select, update
+from sqlalchemy import false, insert, update
 from sqlalchemy.exc import IntegrityError, SQLAlchemyError
 from sqlalchemy.orm import sessionmaker
 
@@ -288,8 +288,9 @@ class RecordWriter:
         lock held on ``events`` alone (PostgreSQL's LOCK TABLE) keeps the store failing, not the
         game stepping while its events cannot be written. Then an event row inserted and rolled
         back: it needs what a real event needs (the INSERT privilege, and on PostgreSQL room for
-        the table to grow where it lives), so a revoked INSERT or a full tablespace of ``events``
-        also keeps it failing; the heartbeat, updated in place elsewhere, saw neither."""
+        the table to grow where it lives: the row is made before its foreign key is checked), so
+        a revoked INSERT or a full tablespace of ``events`` also keeps it failing; the heartbeat,
+        updated in place elsewhere, saw neither."""
         try:
             with self._sessionmaker() as db:
                 with db.begin():
@@ -301,10 +302,10 @@ class RecordWriter:
                     for table in (EventRecord, PlaySessionRecord):
                         db.execute(update(table).where(false()).values(id=table.id))
                 trial = db.begin()
-                try:
-                    session_id = db.scalar(select(PlaySessionRecord.id).order_by(PlaySessionRecord.id.desc()).limit(1))
-                    if session_id is not None:  # none: no session whose events could wait on it
-                        db.execute(insert(EventRecord).values(session_id=session_id, seq=-1, step=0, t=0.0, type="probe", data={}, created_at=utc_now()))
+                try:  # of no session, with an id of its own: no session's row is waited on, no id used up
+                    db.execute(insert(EventRecord).values(id=-1, session_id=-1, seq=-1, step=0, t=0.0, type="probe", data={}, created_at=utc_now()))
+                except IntegrityError:
+                    pass  # its foreign key refused it once made: the insert itself could be done
                 finally:
                     trial.rollback()
         except SQLAlchemyError as error:

@@ -336,8 +336,9 @@ def test_the_writers_probe_fails_while_an_event_cannot_be_inserted(database_url)
         pytest.skip("PostgreSQL's privileges")
     from game.store.writer import RecordWriter
 
+    from game.session import Event
+
     store = Store(database_url)
-    store.start_session(builtin_level("reach-the-star"), BUILTIN_PROFILES["typical"], 1, source="live")
     owner = create_engine(store.engine.url)
     writer = RecordWriter(store)
     try:
@@ -345,14 +346,18 @@ def test_the_writers_probe_fails_while_an_event_cannot_be_inserted(database_url)
         assert writer.condition.ok, writer.condition
         with owner.begin() as db:
             db.execute(text("REVOKE INSERT ON events FROM CURRENT_USER"))
-        writer._probe()
+        writer._probe()  # on a database with no session yet too (the first probe picked a session's row)
         assert writer.condition.kind == "unavailable" and "permission denied" in writer.condition.message, writer.condition
         with owner.begin() as db:
             db.execute(text("GRANT INSERT ON events TO CURRENT_USER"))
-        writer._probe()
+        for _ in range(5):
+            writer._probe()
         assert writer.condition.ok, writer.condition
-        with store.transaction() as db:  # the probe's row was rolled back
+        recorder = store.start_session(builtin_level("reach-the-star"), BUILTIN_PROFILES["typical"], 1, source="live")
+        recorder.record(Event(0, 0, 0.0, "note", {}))
+        with store.transaction() as db:  # the probes' rows were rolled back, and used up no event id
             assert db.scalar(select(func.count()).select_from(EventRecord).where(EventRecord.type == "probe")) == 0
+            assert db.scalar(select(EventRecord.id)) == 1
     finally:
         writer.close()
         owner.dispose()
