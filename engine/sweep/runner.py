@@ -319,9 +319,26 @@ def cluster(scheduler: str | None, workers: int | None) -> Iterator[tuple[object
         try:
             yield client, f"a LocalCluster of {n} worker process{'es' if n != 1 else ''} on this machine", n
         finally:
-            client.close()
+            with _uninterrupted():
+                client.close()
     finally:
-        cluster.close()
+        with _uninterrupted():
+            cluster.close()
+
+
+@contextmanager
+def _uninterrupted() -> Iterator[None]:
+    """Ctrl-C ignored while the cluster closes: a second press, cutting its close short, left the
+    command to Python's own interrupt at exit (status -2, or a 10 s wait on the half-closed
+    cluster), not its one line and status 130. A close takes a second or two."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _connect(client_type: Callable, address: str):

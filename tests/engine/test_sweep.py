@@ -665,12 +665,15 @@ def test_a_listener_that_says_a_little_or_something_else_is_one_line(tmp_path, s
     assert len(result.stderr.strip().splitlines()) == 1 and not (tmp_path / "a").exists()  # nor the folders above DIR
 
 
-def test_ctrl_c_mid_sweep_is_one_line_leaves_no_worker_and_resume_finishes(reference, tmp_path):
+@pytest.mark.parametrize("presses", [1, 2])
+def test_ctrl_c_mid_sweep_is_one_line_leaves_no_worker_and_resume_finishes(reference, tmp_path, presses):
     """A terminal's Ctrl-C reaches the whole process group: every LocalCluster worker printed its
     own KeyboardInterrupt traceback before "bindbot: interrupted". The workers now leave Ctrl-C to
-    the command, which stops them; the parts written so far let --resume finish the same table."""
+    the command, which stops them; the parts written so far let --resume finish the same table.
+    A second press while the cluster closed ended the command by Python's own interrupt (status
+    -2, nothing said): its trials are long then, so that the close has workers to stop."""
     sweep_file = tmp_path / "small.json"
-    sweep_file.write_text(json.dumps({**SMALL, "trials_per_task": 1}))
+    sweep_file.write_text(json.dumps({**SMALL, "trials_per_task": 1, **({"duration_s": 40.0} if presses == 2 else {})}))
     out = tmp_path / "cut"
     sweep = subprocess.Popen(
         [*CLI, "sweep", str(sweep_file), "--out", str(out), "--workers", "2"],
@@ -682,12 +685,18 @@ def test_ctrl_c_mid_sweep_is_one_line_leaves_no_worker_and_resume_finishes(refer
     while not list((out / "parts").glob("task-*.parquet")) and time.monotonic() < deadline and sweep.poll() is None:
         time.sleep(0.05)
     members = [group, *group.children(recursive=True)]
-    os.killpg(sweep.pid, signal.SIGINT)  # what Ctrl-C does
+    for press in range(presses):  # what Ctrl-C does
+        try:
+            os.killpg(sweep.pid, signal.SIGINT)
+        except ProcessLookupError:  # all gone already
+            break
+        time.sleep(0.3 if press < presses - 1 else 0)
     _, stderr = sweep.communicate(timeout=120)
     if sweep.returncode == 0:
         pytest.skip("the sweep finished before Ctrl-C")
     assert sweep.returncode == 130 and stderr.strip() == "bindbot: interrupted", stderr
     gone, alive = psutil.wait_procs(members, timeout=20)
     assert not alive, alive  # no worker left running
-    assert bindbot("sweep", str(sweep_file), "--out", str(out), "--resume", "--workers", "1").returncode == 0
-    assert table(out).equals(reference)
+    if presses == 1:
+        assert bindbot("sweep", str(sweep_file), "--out", str(out), "--resume", "--workers", "1").returncode == 0
+        assert table(out).equals(reference)
