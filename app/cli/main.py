@@ -30,7 +30,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"bindbot: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C while it ends is not a second traceback
+        if argv is None:  # the process's own command (not a caller in the same process): a second Ctrl-C while it ends is not a second traceback
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
         print("bindbot: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # `bindbot ... | head`: the reader has all it wanted

@@ -251,11 +251,16 @@ class TherapistStore:
             return repository.load_level(db, name, self._therapist(db))
 
     def change_level(self, name: str, change: Callable[[Level], tuple[Level, T]]) -> tuple[Level, T]:
-        """One of this therapist's levels read, changed and kept under its name in one
-        transaction: a save of the same name meanwhile is not overwritten by the change made to
-        what was read before it (it waits for this one, or this one fails)."""
+        """One of this therapist's levels read, changed and kept under its name, unless a save of
+        that name came meanwhile: that one is not overwritten by the change made to what was read
+        before it (a Conflict: try again). ``change`` runs before the write lock is taken (on
+        SQLite that lock is the whole file's, and a mend of a crowded level took longer than the
+        live writer waits for it); under it the level is read again and must be as it was."""
+        read = self.load_level(name)
+        changed, said = change(read)
         with self.store.transaction(writing=True) as db:
             owner = self._therapist(db)
-            changed, said = change(repository.load_level(db, name, owner, for_update=True))
+            if repository.load_level(db, name, owner, for_update=True).to_json() != read.to_json():
+                raise Conflict(f"the level {name!r} was changed meanwhile (kept from another page?); nothing was changed: try again")
             repository.save_level(db, changed, owner)
-            return changed, said
+        return changed, said

@@ -482,10 +482,11 @@ def test_a_database_that_does_not_answer_a_write_is_busy_until_it_does(database_
 
 def test_a_level_changed_in_one_transaction_never_overwrites_a_save_made_meanwhile(database_url):
     """Mending read a level and kept the mended one in a second transaction: a keep of that name
-    in between was overwritten by the mend of the older level. Now the read, the change and the
-    save are one transaction: the save made meanwhile waits (PostgreSQL's row lock: here it gives
-    up, "locked") or the change fails (SQLite: its read was overtaken); neither is lost."""
+    in between was overwritten by the mend of the older level. Now the level is read again under
+    the write lock and must be as it was (else a Conflict); the keep made meanwhile is not lost."""
     from sqlalchemy.exc import SQLAlchemyError
+
+    from game.store import Conflict
 
     store = Store(database_url)
     store.set_password_hash("ana", "$argon2id$secret-hash")
@@ -505,7 +506,7 @@ def test_a_level_changed_in_one_transaction_never_overwrites_a_save_made_meanwhi
     try:
         records.change_level("mine", change)
         outcome["change"] = "saved"
-    except SQLAlchemyError:
+    except (SQLAlchemyError, Conflict):
         outcome["change"] = "refused"
     try:
         final = records.load_level("mine").title
@@ -513,6 +514,30 @@ def test_a_level_changed_in_one_transaction_never_overwrites_a_save_made_meanwhi
             ({"keep": "refused", "change": "saved"}, "changed"),
             ({"keep": "saved", "change": "refused"}, "kept meanwhile"),
         ], (outcome, final)
+        records.change_level("mine", lambda read: (read.model_copy(update={"title": "again"}), None))  # nothing meanwhile: kept
+        assert records.load_level("mine").title == "again"
+    finally:
+        other.close()
+        store.close()
+
+
+def test_changing_a_level_holds_no_write_lock_while_the_change_is_made(database_url):
+    """Mending a crowded arm level takes a few tenths of a second; done under SQLite's write lock
+    (the whole file's), it made the live writer (0.25 s busy timeout) refuse commands and pause
+    every session. The change is made before the lock is taken."""
+    store = Store(database_url)
+    store.set_password_hash("ana", "$argon2id$secret-hash")
+    records = store.for_therapist("ana")
+    records.save_level(builtin_level("free-play").model_copy(update={"name": "mine"}))
+    other = Store(database_url, busy_timeout_s=0.3, recover=False)
+
+    def change(read):
+        other.add_child("C-1")  # another program writes while the change is being made
+        return read.model_copy(update={"title": "changed"}), None
+
+    try:
+        records.change_level("mine", change)
+        assert records.load_level("mine").title == "changed" and [c["code"] for c in store.list_children()] == ["C-1"]
     finally:
         other.close()
         store.close()
