@@ -80,8 +80,8 @@ class Pending:
     """What a command in flight would be taken back to: how many commands the session (and its
     ghost) had been given (``PlaySession.applied``)."""
 
-    timeline: int
-    ghost_timeline: int | None
+    applied: int
+    ghost_applied: int | None
     ghost_ids: dict[int, int]
     ending: bool = False
 
@@ -175,9 +175,9 @@ class Game:
         pending, self.pending, self.held = self.pending, None, None
         if pending is None or ok:
             return
-        self.session = rebuild(self.session, pending.timeline)
-        if self.ghost is not None and pending.ghost_timeline is not None:
-            self.ghost = rebuild(self.ghost, pending.ghost_timeline)
+        self.session = rebuild(self.session, pending.applied)
+        if self.ghost is not None and pending.ghost_applied is not None:
+            self.ghost = rebuild(self.ghost, pending.ghost_applied)
         self.ghost_ids = pending.ghost_ids
         self.outbox.take()  # what the rebuild recorded is not news
         self.idle.clear()
