@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import logging
 import math
 import secrets
 import threading
@@ -58,6 +59,8 @@ from app.web.viser_guard import TokenAttempts, lock_down, same_origin
 from engine.params import PROPRIO_DELAY, VISUAL_DELAY, WINDOW, Param
 from game.levels import parse_level
 from game.profiles import BUILTIN_NAMES, GAME_FIELD, builtin_profile
+
+log = logging.getLogger(__name__)
 
 REDRAW_HZ = 20
 # The console's sockets are few (a therapist's one or two): capped, so that they can never use up
@@ -182,6 +185,10 @@ class ConsoleView:
         # while it is on its way, nothing is followed
         self._echo: tuple[dict, tuple[str, ...]] | None = None
         self._tune_in_flight = False
+        # the sliders' values as last put in here (_show_profile) or taken as a move (_moved): one
+        # that differs is a move from the browser whose callback has not run yet (viser sets the
+        # value first, then runs the callback on its thread pool, late on a loaded machine)
+        self._shown: dict[str, float] = {}
         self._lock = threading.Lock()  # the tunes, the waiting count and the flush flag
         # the console's commands run here, one at a time and in order, never on viser's shared
         # thread pool (a console's flood must not stall the other consoles' callbacks); at most a
@@ -252,7 +259,7 @@ class ConsoleView:
             if self._tunes_for is not self.current:
                 self._tunes = {}
             self._tunes_for = self.current
-            self._tunes[key] = float(slider.value)
+            self._tunes[key] = self._shown[key] = float(slider.value)
             self._moved_at = time.monotonic()
             self._tunes_due = self._moved_at + TUNE_SETTLE_S
 
@@ -392,7 +399,9 @@ class ConsoleView:
         try:
             for slider, key in ((self.visual, "visual_delay_s"), (self.proprio, "proprio_delay_s"), (self.window, "window_s")):
                 if abs(float(slider.value) - float(profile[key])) > 1e-9:
+                    log.debug("console of %s: %s moved from %s to %s, the session's", self.owner, key, slider.value, profile[key])
                     slider.value = profile[key]
+                self._shown[key] = float(profile[key])
             shown = profile["name"] if profile["name"] in BUILTIN_NAMES else CUSTOM
             if self.profile.value != shown:
                 self.profile.value = shown
@@ -412,6 +421,8 @@ class ConsoleView:
         with self._lock:
             if self._tunes or self._tune_in_flight or time.monotonic() - self._moved_at < IN_USE_S:
                 return
+            if any(abs(float(getattr(self, SLIDER_OF[key]).value) - value) > 1e-9 for key, value in self._shown.items()):
+                return  # moved in the browser, its callback still waiting on a loaded machine: in use too
             # this console's own tune coming back: the sliders are there already, or have moved
             # on in a browser whose moves have not all arrived (on a loaded machine); setting
             # them back to it would take a step away. Known by the profile it made, not by its

@@ -151,9 +151,12 @@ def test_console_opens_on_the_newest_session_keeps_a_choice_and_moves_on_when_it
 
 
 @needs_chromium
-def test_twenty_arrow_presses_on_a_consoles_slider_record_one_change_ending_where_it_rests(database):
+def test_twenty_arrow_presses_on_a_consoles_slider_record_one_change_ending_where_it_rests(database, caplog):
     """The Visual delay slider in a real console, 20 ArrowRight presses 60 ms apart: the session
     ends at 1.0 s (20 steps of 0.05 s), recorded as one change, not one per press."""
+    import logging
+
+    caplog.set_level(logging.DEBUG, logger="app.web.viser_console")  # the sliders the server moved, said on failure
     with live_server(database, viser_port=free_port(), engine_workers=0) as server, browser_page() as page:
         client = server.login("ana")
         session = client.post("/api/sessions", json={"level": "free-play"}).json()
@@ -182,7 +185,8 @@ def test_twenty_arrow_presses_on_a_consoles_slider_record_one_change_ending_wher
             until(lambda: visual() == 1.0, what="the delay at where the slider rests")
         except AssertionError:
             shown = page.get_by_role("slider").first.get_attribute("aria-valuenow")
-            raise AssertionError(f"the session's delay is {visual()}, the slider shows {shown}; gaps {[round(g) for g in gaps]}") from None
+            moved = [r.getMessage() for r in caplog.records if "moved from" in r.getMessage()]
+            raise AssertionError(f"the session's delay is {visual()}, the slider shows {shown}; gaps {[round(g) for g in gaps]}; moved by the server: {moved}") from None
         page.wait_for_timeout(1000)  # nothing more comes
         events = client.get(f"/api/sessions/{session['id']}").json()["events"]
         changes = [e for e in events if e["type"] == "profile_changed"]
