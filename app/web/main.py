@@ -300,7 +300,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         condition = classify(error)
         if condition.kind == "read-only":  # its pooled connections keep the read-only default: fresh ones next time
             request.app.state.store.engine.dispose()
-        return _error(503, f"store unavailable ({condition.kind}): {condition.message}; nothing was changed", store=condition.to_json())
+        return _error(503, str(NotRecorded(condition)), store=condition.to_json())
 
     @app.exception_handler(Conflict)
     async def _conflict(_request: Request, error: Conflict) -> JSONResponse:

@@ -180,11 +180,7 @@ class ConsoleView:
         self._tunes_for: LiveSession | None = None
         self._tunes_due = 0.0
         self._moved_at = -math.inf
-        # this console's last tune coming back is not followed (see _follow_profile): the profile
-        # it made (the very object the session's description then holds) and the keys it tuned;
-        # while it is on its way, nothing is followed
-        self._echo: tuple[dict, tuple[str, ...]] | None = None
-        self._tune_in_flight = False
+        self._tune_in_flight = False  # a tune sent and not yet answered: nothing is followed meanwhile
         # the sliders' values as last put in here (_show_profile) or taken as a move (_moved): one
         # that differs is a move from the browser whose callback has not run yet (viser sets the
         # value first, then runs the callback on its thread pool, late on a loaded machine)
@@ -278,14 +274,11 @@ class ConsoleView:
             tunes, live = self._tunes, self._tunes_for
             self._tunes, self._tunes_for = {}, None
             self._tune_in_flight = True
-        made = None
         try:
             if live is self.current:
-                events = self._send(live, {"tune": tunes})
-                made = next((e["settings"] for e in events if e.get("type") == "profile_changed"), None)
+                self._send(live, {"tune": tunes})
         finally:
             with self._lock:
-                self._echo = None if made is None else (made, tuple(tunes))
                 self._tune_in_flight = False
 
     def _drop_tunes(self) -> None:
@@ -341,24 +334,22 @@ class ConsoleView:
             self.flush_tunes(now=True)  # a delay set just before Go applies before it
         self._send(self.current, command)
 
-    def _send(self, live: LiveSession | None, command: dict) -> list[dict[str, Any]]:
+    def _send(self, live: LiveSession | None, command: dict) -> None:
         """One command through the session's budget (shared with its sockets and REST) and the
-        durable-before-applied path; what became of it stays in the notice line. Its events
-        (none when it was not done)."""
+        durable-before-applied path; what became of it stays in the notice line."""
         if live is None or live.closed or live.owner != self.owner:
             self.notice.content = "*no live session: nothing was sent*"
-            return []
+            return
         try:
             events = self.console.call(self.console.live.budgeted_command(live, command))
         except TimeoutError:
             self.notice.content = "*not confirmed yet: the change may still be applied*"
-            return []
+            return
         except Exception as error:  # a refused value, the budget, the records: said, the console carries on
             self.notice.content = f"*{error}*"
-            return []
+            return
         refused = [event for event in events if event.get("type") == "refused"]
         self.notice.content = f"*not done: {refused[0].get('reason', 'refused')}*" if refused else ""
-        return events
 
     def _set_ghost(self) -> None:
         if self.current is None:
@@ -397,7 +388,8 @@ class ConsoleView:
         only the controls that differ are set (each set is a message to the browser)."""
         self._quiet_thread = threading.get_ident()  # viser calls on_update for assigned values too
         try:
-            for slider, key in ((self.visual, "visual_delay_s"), (self.proprio, "proprio_delay_s"), (self.window, "window_s")):
+            for key, name in SLIDER_OF.items():
+                slider = getattr(self, name)
                 if abs(float(slider.value) - float(profile[key])) > 1e-9:
                     log.debug("console of %s: %s moved from %s to %s, the session's", self.owner, key, slider.value, profile[key])
                     slider.value = profile[key]
@@ -421,14 +413,11 @@ class ConsoleView:
         with self._lock:
             if self._tunes or self._tune_in_flight or time.monotonic() - self._moved_at < IN_USE_S:
                 return
+            # moved in the browser, its callback still waiting on a loaded machine: in use too.
+            # (This console's own tune coming back then sets nothing: its values are the sliders'.)
             if any(abs(float(getattr(self, SLIDER_OF[key]).value) - value) > 1e-9 for key, value in self._shown.items()):
-                return  # moved in the browser, its callback still waiting on a loaded machine: in use too
-            # this console's own tune coming back: the sliders are there already, or have moved
-            # on in a browser whose moves have not all arrived (on a loaded machine); setting
-            # them back to it would take a step away. Known by the profile it made, not by its
-            # values: a change made elsewhere to the same values is followed.
-            tuned = self._echo[1] if self._echo is not None and self._echo[0] is profile else ()
-        self._show_profile({**profile, **{key: getattr(self, SLIDER_OF[key]).value for key in tuned}}, live.ghost or "(none)")
+                return
+        self._show_profile(profile, live.ghost or "(none)")
 
     def _ended(self, live: LiveSession) -> None:
         """The session shown has ended and no other is live: said, and the scene and the panel's
